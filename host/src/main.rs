@@ -1,0 +1,2 @@
+//! The `stopgo` command line (filled by the CLI issue).
+fn main() {}

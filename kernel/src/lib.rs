@@ -1,0 +1,56 @@
+//! # stopgo-kernel
+//!
+//! The model of stopgo: Newell's simplified car-following model with a
+//! white-noise perception error (Martínez, IEEE ITSC 2023), on an open road
+//! behind an exogenous leader or on a ring, with seven vehicle kinds. It is
+//! `no_std`, allocation-free and `unsafe`-free; vehicle storage has a fixed
+//! capacity set by a const generic ([`Sim<CAP>`](Sim)), and asking for more
+//! vehicles than that is an error, never a truncation.
+//!
+//! Data flows: a [`Config`] (built by the host from a scenario file, or by the
+//! FMU from its parameters) is validated by [`Sim::new`], which places the
+//! intelligent vehicles and sets the initial state; [`Sim::step`] advances
+//! everything by one time gap `tau`; [`Metrics`] accumulate as it goes; the
+//! front doors read observables and metrics and turn them into files or FMU
+//! outputs.
+//!
+//! ## Determinism
+//! A run is fixed by its configuration, a master seed and a run index (see
+//! [`noise`] for how those become the noise and placement streams, and for
+//! the ziggurat normal sampler). Every operation is IEEE-754 `f64` arithmetic
+//! with no fused multiply-add, and all transcendental functions go through
+//! `libm`, whose software implementations give the same bits on every target:
+//! same seed, same bits, in debug and release, on any platform.
+//!
+//! ```
+//! use stopgo_kernel::{Config, Sim, VehicleKind, Placement};
+//!
+//! let mut config = Config::ring(2500.0, 100);
+//! config.fleet.kind = VehicleKind::Mav;
+//! config.fleet.mpr = 0.02;
+//! config.fleet.placement = Placement::Random;
+//! let mut sim = Sim::<128>::new(&config, 42, 0)?;
+//! sim.run(400);
+//! assert!(sim.speed_spread() > 0.0);
+//! # Ok::<(), stopgo_kernel::ConfigError>(())
+//! ```
+#![no_std]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+
+pub mod config;
+pub mod error;
+pub mod metrics;
+pub mod noise;
+pub mod placement;
+pub mod sim;
+pub mod state;
+mod ziggurat_tables;
+
+pub use config::{
+    Config, Fleet, GroupAggregation, MAX_ANTICIPATION_DEPTH, Params, Placement, Road, VehicleKind,
+    check_leader_speed,
+};
+pub use error::{ConfigError, Field, StateError};
+pub use metrics::Metrics;
+pub use sim::{OVERLAP_TOLERANCE, Sim};

@@ -1,0 +1,308 @@
+//! The simulation: state, the synchronous Newell step, and its observables.
+//!
+//! A [`Sim`] holds a fixed-capacity vehicle array and steps it by exactly one
+//! time gap `tau` per call (MODEL.md section 2). The host's batches and the
+//! FMU's `fmi2DoStep` both call [`Sim::step`]; neither has model logic of its
+//! own. Vehicles live in *slots*: slot `i` is follower `i + 1` on the open
+//! road (the exogenous leader is kept apart) and vehicle `i` on the ring.
+
+use crate::config::{Config, GroupAggregation, Params, Road, VehicleKind, check_leader_speed};
+use crate::error::ConfigError;
+use crate::metrics::Metrics;
+use crate::noise::{Stream, standard_normal, stream_rng};
+use crate::placement::place;
+use heapless::Vec;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// How far below `min_spacing` a spacing must fall to count as an overlap, m.
+///
+/// With the guard on, a capped vehicle ends exactly `min_spacing` behind
+/// where its leader was, up to the rounding of `x + tau * ((s - l) / tau)`,
+/// which can be a few ulps short. One nanometre separates that rounding from
+/// a real overlap by many orders of magnitude.
+pub const OVERLAP_TOLERANCE: f64 = 1e-9;
+
+/// A running simulation of at most `CAP` vehicles (plus the open road's leader).
+///
+/// All of it is plain data: `Clone` copies a complete snapshot (the FMU's
+/// `fmi2GetFMUstate`), and [`Sim::encode`](Sim::encode) /
+/// [`Sim::decode`](Sim::decode) turn it into bytes and back exactly.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sim<const CAP: usize> {
+    pub(crate) params: Params,
+    pub(crate) road: Road,
+    pub(crate) warmup_steps: u64,
+    pub(crate) kinds: Vec<VehicleKind, CAP>,
+    pub(crate) position: Vec<f64, CAP>,
+    pub(crate) speed: Vec<f64, CAP>,
+    /// Spacings of the current state, kept in step with `position`.
+    pub(crate) spacing: Vec<f64, CAP>,
+    pub(crate) leader_position: f64,
+    pub(crate) leader_speed: f64,
+    /// Aggregate spacing of the partially connected group in the current state.
+    pub(crate) group_spacing: f64,
+    /// Mean spacing `s_bar` of the whole road in the current state.
+    pub(crate) mean_spacing: f64,
+    pub(crate) steps: u64,
+    pub(crate) noise: Xoshiro256PlusPlus,
+    pub(crate) metrics: Metrics<CAP>,
+}
+
+impl<const CAP: usize> Sim<CAP> {
+    /// The capacity of this kernel instance, in vehicles.
+    pub const CAPACITY: usize = CAP;
+
+    /// Validates `config` and builds run `run_index` of the batch with master
+    /// `seed`: placement from the run's placement stream, then the uniform
+    /// initial state of MODEL.md section 5.
+    pub fn new(config: &Config<'_>, seed: u64, run_index: u64) -> Result<Self, ConfigError> {
+        config.validate(CAP)?;
+        let n = config.vehicles;
+        let spacing0 = config.initial_spacing();
+        let speed0 = config.params.equilibrium_speed(spacing0).max(0.0);
+        let mut kinds = Vec::new();
+        let mut position = Vec::new();
+        let mut speed = Vec::new();
+        let mut spacing = Vec::new();
+        // validate() checked n <= CAP, so none of these resizes can fail.
+        let _ = kinds.resize(n, VehicleKind::Hv);
+        let _ = speed.resize(n, speed0);
+        let _ = spacing.resize(n, spacing0);
+        for i in 0..n {
+            let _ = position.push((n - 1 - i) as f64 * spacing0);
+        }
+        let mut placement_rng = stream_rng(seed, run_index, Stream::Placement);
+        place(&mut kinds, &config.fleet, config.road, &mut placement_rng);
+        let mut sim = Self {
+            params: config.params,
+            road: config.road,
+            warmup_steps: config.warmup_steps,
+            kinds,
+            position,
+            speed,
+            spacing,
+            leader_position: n as f64 * spacing0,
+            leader_speed: speed0,
+            group_spacing: spacing0,
+            mean_spacing: spacing0,
+            steps: 0,
+            noise: stream_rng(seed, run_index, Stream::Noise),
+            metrics: Metrics::new(n),
+        };
+        sim.observe();
+        Ok(sim)
+    }
+
+    /// Sets the open-road leader's speed for the following steps.
+    pub fn set_leader_speed(&mut self, speed: f64) -> Result<(), ConfigError> {
+        if let Road::Ring { .. } = self.road {
+            return Err(ConfigError::OpenRoadOnly {
+                field: crate::error::Field::LeaderSpeed,
+            });
+        }
+        check_leader_speed(speed)?;
+        self.leader_speed = speed;
+        Ok(())
+    }
+
+    /// Advances every vehicle from `t` to `t + tau`, synchronously: all
+    /// desired spacings come from the state at `t` (MODEL.md section 2).
+    ///
+    /// Draws exactly one standard normal per vehicle, in slot order, whether
+    /// or not the vehicle is noisy. O(N + k N_MAV) per step for any mix.
+    pub fn step(&mut self) {
+        let p = self.params;
+        let n = self.position.len();
+        let depth = p.anticipation_depth;
+        let ring = matches!(self.road, Road::Ring { .. });
+        let mut guard_activations = 0u64;
+        let mut stopped = 0u64;
+        for i in 0..n {
+            let xi = standard_normal(&mut self.noise);
+            let own = self.spacing[i];
+            let kind = self.kinds[i];
+            let desired = match kind {
+                VehicleKind::Hv | VehicleKind::Av => own,
+                VehicleKind::Mav => anticipated_spacing(&self.spacing, i, depth, ring),
+                VehicleKind::Pcv | VehicleKind::Pcav => self.group_spacing,
+                VehicleKind::Fcv | VehicleKind::Fcav => self.mean_spacing,
+            };
+            let mut target = p.equilibrium_speed(desired);
+            if kind.is_noisy() {
+                target += p.sigma * xi;
+            }
+            let mut v = target.max(0.0).min(p.free_flow_speed);
+            if p.guard {
+                let bound = ((own - p.min_spacing) / p.time_gap).max(0.0);
+                if v > bound {
+                    v = bound;
+                    guard_activations += 1;
+                }
+            }
+            stopped += u64::from(v == 0.0);
+            self.speed[i] = v;
+            self.position[i] += p.time_gap * v;
+        }
+        if !ring {
+            self.leader_position += p.time_gap * self.leader_speed;
+        }
+        self.steps += 1;
+        let m = &mut self.metrics;
+        m.guard_activations += guard_activations;
+        m.stopped_vehicle_steps += stopped;
+        m.vehicle_steps += n as u64;
+        self.observe();
+    }
+
+    /// Steps `count` times.
+    pub fn run(&mut self, count: u64) {
+        for _ in 0..count {
+            self.step();
+        }
+    }
+
+    /// Brings spacings and group aggregates up to date with the positions,
+    /// and records the new state in the metrics.
+    fn observe(&mut self) {
+        let p = &self.params;
+        let n = self.position.len();
+        let mut ahead = match self.road {
+            Road::Open { .. } => self.leader_position,
+            Road::Ring { length } => self.position[n - 1] + length,
+        };
+        let mut min_spacing = self.metrics.min_spacing;
+        let mut overlaps = 0u64;
+        let mut group_sum = 0.0;
+        let mut group_min = f64::INFINITY;
+        let mut group_size = 0usize;
+        let overlap_below = p.min_spacing - OVERLAP_TOLERANCE;
+        for i in 0..n {
+            let x = self.position[i];
+            let s = ahead - x;
+            ahead = x;
+            self.spacing[i] = s;
+            min_spacing = min_spacing.min(s);
+            overlaps += u64::from(s < overlap_below);
+            if self.kinds[i].is_partially_connected() {
+                group_sum += s;
+                group_min = group_min.min(s);
+                group_size += 1;
+            }
+        }
+        if group_size > 0 {
+            self.group_spacing = match p.group_aggregation {
+                GroupAggregation::Mean => group_sum / group_size as f64,
+                GroupAggregation::Min => group_min,
+            };
+        }
+        self.mean_spacing = match self.road {
+            Road::Ring { length } => length / n as f64,
+            Road::Open { .. } => (self.leader_position - self.position[n - 1]) / n as f64,
+        };
+        self.metrics.min_spacing = min_spacing;
+        self.metrics.overlaps += overlaps;
+        if self.steps >= self.warmup_steps {
+            self.metrics.record_speeds(&self.speed);
+        }
+    }
+
+    /// Number of steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Simulated time since the start, `steps * tau`, s (a product, never a running sum).
+    pub fn time(&self) -> f64 {
+        self.steps as f64 * self.params.time_gap
+    }
+
+    /// Number of simulated vehicles (followers on the open road).
+    pub fn vehicles(&self) -> usize {
+        self.position.len()
+    }
+
+    /// The model parameters.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The road.
+    pub fn road(&self) -> Road {
+        self.road
+    }
+
+    /// The first step of the metric window.
+    pub fn warmup_steps(&self) -> u64 {
+        self.warmup_steps
+    }
+
+    /// Kind of each slot.
+    pub fn kinds(&self) -> &[VehicleKind] {
+        &self.kinds
+    }
+
+    /// Position of each slot, m (never wrapped).
+    pub fn positions(&self) -> &[f64] {
+        &self.position
+    }
+
+    /// Speed of each slot, m/s.
+    pub fn speeds(&self) -> &[f64] {
+        &self.speed
+    }
+
+    /// Spacing of each slot in the current state, m.
+    pub fn spacings(&self) -> &[f64] {
+        &self.spacing
+    }
+
+    /// Position of the open road's leader, m (unused on the ring).
+    pub fn leader_position(&self) -> f64 {
+        self.leader_position
+    }
+
+    /// Speed of the open road's leader, m/s (unused on the ring).
+    pub fn leader_speed(&self) -> f64 {
+        self.leader_speed
+    }
+
+    /// Mean speed across all simulated vehicles in the current state, m/s.
+    pub fn mean_speed(&self) -> f64 {
+        self.speed.iter().sum::<f64>() / self.speed.len() as f64
+    }
+
+    /// Population standard deviation of speed across all simulated vehicles
+    /// in the current state, m/s (two-pass, so no cancellation).
+    pub fn speed_spread(&self) -> f64 {
+        let mean = self.mean_speed();
+        let sum_sq: f64 = self.speed.iter().map(|&v| (v - mean) * (v - mean)).sum();
+        libm::sqrt(sum_sq / self.speed.len() as f64)
+    }
+
+    /// Fraction of vehicles standing still (speed exactly 0) in the current state.
+    pub fn stopped_now(&self) -> f64 {
+        let stopped = self.speed.iter().filter(|&&v| v == 0.0).count();
+        stopped as f64 / self.speed.len() as f64
+    }
+
+    /// The metric accumulators.
+    pub fn metrics(&self) -> &Metrics<CAP> {
+        &self.metrics
+    }
+}
+
+/// Desired spacing of a MAV in slot `i`: the mean of its own spacing and
+/// those of its `depth - 1` nearest leaders, summed front-most last so that
+/// `depth = 2` is exactly `(s[n] + s[n-1]) / 2`. On the open road the leader
+/// has no spacing, so slots near the front average over fewer terms.
+#[inline]
+fn anticipated_spacing(spacing: &[f64], i: usize, depth: usize, ring: bool) -> f64 {
+    let n = spacing.len();
+    let terms = if ring { depth } else { depth.min(i + 1) };
+    let mut sum = spacing[i];
+    for j in 1..terms {
+        let leader = if j <= i { i - j } else { i + n - j };
+        sum += spacing[leader];
+    }
+    sum / terms as f64
+}

@@ -1,0 +1,1 @@
+//! Root package of the stopgo workspace: owns the cross-crate tests and benchmarks.
