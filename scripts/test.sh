@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# The whole stopgo test suite: the README's test command, and what .ci/run calls.
+# Installs what it needs and is missing (Debian packages, the embedded Rust
+# target, a Python venv with fmpy), quickly when it is already there.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$PWD
+step() { printf '\n==== %s\n' "$*"; }
+
+step "system packages"
+need_pkgs=()
+# bindgen (fmi-sys) needs libclang; the plots need a font.
+dpkg -s libclang-dev >/dev/null 2>&1 || need_pkgs+=(libclang-dev)
+dpkg -s python3-venv >/dev/null 2>&1 || python3 -c 'import venv, ensurepip' 2>/dev/null || need_pkgs+=(python3-venv)
+if [ ${#need_pkgs[@]} -gt 0 ]; then
+  echo "installing: ${need_pkgs[*]}"
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_pkgs[@]}" >/dev/null
+fi
+
+step "embedded target"
+embedded=thumbv7em-none-eabihf
+if ! rustup target list --installed 2>/dev/null | grep -qx "$embedded"; then
+  rustup target add "$embedded" || true
+fi
+
+step "python venv with fmpy"
+venv=$root/.venv
+if [ ! -x "$venv/bin/python" ]; then
+  python3 -m venv "$venv"
+fi
+if ! "$venv/bin/python" -c 'import fmpy, pytest, numpy, fmu_manipulation_toolbox' 2>/dev/null; then
+  "$venv/bin/pip" install -q --disable-pip-version-check -r tests/python/requirements.txt
+fi
+
+step "format and lints"
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets -- -D warnings
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps -q
+
+step "kernel for the embedded target"
+if rustup target list --installed 2>/dev/null | grep -qx "$embedded"; then
+  cargo build -p stopgo-kernel --target "$embedded" --release
+else
+  echo "!!!! WARNING: the $embedded target cannot be had here; checking instead that"
+  echo "!!!! the kernel's dependency tree enables no std feature."
+  if cargo tree -p stopgo-kernel -e features --prefix none | grep -E '"std"|feature "std"'; then
+    echo "kernel dependency tree enables std" >&2
+    exit 1
+  fi
+fi
+
+step "tests, debug"
+cargo test --workspace
+step "tests, release (the same golden files must hold)"
+cargo test --workspace --release
+
+step "FMU build and fmpy tests"
+bash fmu/build.sh
+"$venv/bin/python" -m pytest -q tests/python
