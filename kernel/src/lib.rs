@@ -47,6 +47,9 @@ pub mod sim;
 pub mod state;
 mod ziggurat_tables;
 
+#[cfg(test)]
+mod tests;
+
 pub use config::{
     Config, Fleet, GroupAggregation, MAX_ANTICIPATION_DEPTH, Params, Placement, Road, VehicleKind,
     check_leader_speed,

@@ -163,7 +163,7 @@ impl<const CAP: usize> Sim<CAP> {
 
     /// Brings spacings and group aggregates up to date with the positions,
     /// and records the new state in the metrics.
-    fn observe(&mut self) {
+    pub(crate) fn observe(&mut self) {
         let p = &self.params;
         let n = self.position.len();
         let mut ahead = match self.road {
