@@ -144,6 +144,12 @@ impl Params {
     pub fn equilibrium_speed(&self, spacing: f64) -> f64 {
         ((spacing - self.jam_spacing) / self.time_gap).min(self.free_flow_speed)
     }
+
+    /// The collision guard's speed cap for spacing `s`: `max(0, (s - l_min) / tau)`.
+    #[inline]
+    pub fn guard_speed(&self, spacing: f64) -> f64 {
+        ((spacing - self.min_spacing) / self.time_gap).max(0.0)
+    }
 }
 
 /// The road.

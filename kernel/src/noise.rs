@@ -71,13 +71,15 @@ pub fn stream_rng(seed: u64, run_index: u64, stream: Stream) -> Xoshiro256PlusPl
 /// A uniform in `[0, 1)` from the top 53 bits of a draw.
 #[inline]
 fn unit_closed_open(bits: u64) -> f64 {
-    (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    // Through i64: the 53-bit value is exact either way, and a signed
+    // conversion is one instruction on x86_64 where an unsigned one is many.
+    ((bits >> 11) as i64) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
 /// A uniform in `(0, 1]`, safe to take the logarithm of.
 #[inline]
 fn unit_open_closed(bits: u64) -> f64 {
-    ((bits >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64)
+    (((bits >> 11) + 1) as i64) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
 /// One standard normal draw (ziggurat; see the module docs).
@@ -86,10 +88,12 @@ pub fn standard_normal<R: Rng>(rng: &mut R) -> f64 {
     loop {
         let bits = rng.next_u64();
         let layer = (bits & 0xff) as usize;
-        let negative = bits & 0x100 != 0;
+        // Bit 8 becomes the sign bit: branch-free, since a random sign is
+        // the one branch no predictor can learn.
+        let sign = (bits & 0x100) << 55;
         let x = unit_closed_open(bits) * ZIG_X[layer];
         if x < ZIG_X[layer + 1] {
-            return if negative { -x } else { x };
+            return f64::from_bits(x.to_bits() ^ sign);
         }
         let value = if layer == 0 {
             tail(rng)
@@ -103,7 +107,7 @@ pub fn standard_normal<R: Rng>(rng: &mut R) -> f64 {
                 continue;
             }
         };
-        return if negative { -value } else { value };
+        return f64::from_bits(value.to_bits() ^ sign);
     }
 }
 

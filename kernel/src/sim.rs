@@ -112,36 +112,44 @@ impl<const CAP: usize> Sim<CAP> {
     /// or not the vehicle is noisy. O(N + k N_MAV) per step for any mix.
     pub fn step(&mut self) {
         let p = self.params;
-        let n = self.position.len();
         let depth = p.anticipation_depth;
         let ring = matches!(self.road, Road::Ring { .. });
+        let n = self.position.len();
+        let spacing = &self.spacing[..];
+        let noise = &mut self.noise;
+        let (group, mean) = (self.group_spacing, self.mean_spacing);
         let mut guard_activations = 0u64;
         let mut stopped = 0u64;
-        for i in 0..n {
-            let xi = standard_normal(&mut self.noise);
-            let own = self.spacing[i];
-            let kind = self.kinds[i];
+        let vehicles = self
+            .kinds
+            .iter()
+            .zip(self.speed.iter_mut())
+            .zip(self.position.iter_mut())
+            .enumerate();
+        for (i, ((&kind, v), x)) in vehicles {
+            let xi = standard_normal(noise);
+            let own = spacing[i];
             let desired = match kind {
                 VehicleKind::Hv | VehicleKind::Av => own,
-                VehicleKind::Mav => anticipated_spacing(&self.spacing, i, depth, ring),
-                VehicleKind::Pcv | VehicleKind::Pcav => self.group_spacing,
-                VehicleKind::Fcv | VehicleKind::Fcav => self.mean_spacing,
+                VehicleKind::Mav => anticipated_spacing(spacing, i, depth, ring),
+                VehicleKind::Pcv | VehicleKind::Pcav => group,
+                VehicleKind::Fcv | VehicleKind::Fcav => mean,
             };
             let mut target = p.equilibrium_speed(desired);
             if kind.is_noisy() {
                 target += p.sigma * xi;
             }
-            let mut v = target.max(0.0).min(p.free_flow_speed);
+            let mut speed = target.max(0.0).min(p.free_flow_speed);
             if p.guard {
-                let bound = ((own - p.min_spacing) / p.time_gap).max(0.0);
-                if v > bound {
-                    v = bound;
+                let bound = p.guard_speed(own);
+                if speed > bound {
+                    speed = bound;
                     guard_activations += 1;
                 }
             }
-            stopped += u64::from(v == 0.0);
-            self.speed[i] = v;
-            self.position[i] += p.time_gap * v;
+            stopped += u64::from(speed == 0.0);
+            *v = speed;
+            *x += p.time_gap * speed;
         }
         if !ring {
             self.leader_position += p.time_gap * self.leader_speed;
