@@ -6,6 +6,7 @@
 //! simulation the other would refuse. Defaults are those of MODEL.md.
 
 use crate::error::{ConfigError, Field};
+use crate::math::{max, min};
 
 /// Largest multi-anticipation depth the kernel accepts.
 pub const MAX_ANTICIPATION_DEPTH: usize = 16;
@@ -142,13 +143,16 @@ impl Params {
     /// the step clamps to 0 after the noise is added (MODEL.md section 2).
     #[inline]
     pub fn equilibrium_speed(&self, spacing: f64) -> f64 {
-        ((spacing - self.jam_spacing) / self.time_gap).min(self.free_flow_speed)
+        min(
+            (spacing - self.jam_spacing) / self.time_gap,
+            self.free_flow_speed,
+        )
     }
 
     /// The collision guard's speed cap for spacing `s`: `max(0, (s - l_min) / tau)`.
     #[inline]
     pub fn guard_speed(&self, spacing: f64) -> f64 {
-        ((spacing - self.min_spacing) / self.time_gap).max(0.0)
+        max((spacing - self.min_spacing) / self.time_gap, 0.0)
     }
 }
 

@@ -40,6 +40,7 @@
 
 pub mod config;
 pub mod error;
+mod math;
 pub mod metrics;
 pub mod noise;
 pub mod placement;

@@ -8,6 +8,7 @@
 
 use crate::config::{Config, GroupAggregation, Params, Road, VehicleKind, check_leader_speed};
 use crate::error::ConfigError;
+use crate::math::{max, min};
 use crate::metrics::Metrics;
 use crate::noise::{Stream, standard_normal, stream_rng};
 use crate::placement::place;
@@ -41,6 +42,8 @@ pub struct Sim<const CAP: usize> {
     pub(crate) leader_speed: f64,
     /// Aggregate spacing of the partially connected group in the current state.
     pub(crate) group_spacing: f64,
+    /// Number of partially connected vehicles (fixed at placement).
+    pub(crate) group_size: usize,
     /// Mean spacing `s_bar` of the whole road in the current state.
     pub(crate) mean_spacing: f64,
     pub(crate) steps: u64,
@@ -73,6 +76,7 @@ impl<const CAP: usize> Sim<CAP> {
         }
         let mut placement_rng = stream_rng(seed, run_index, Stream::Placement);
         place(&mut kinds, &config.fleet, config.road, &mut placement_rng);
+        let group_size = kinds.iter().filter(|k| k.is_partially_connected()).count();
         let mut sim = Self {
             params: config.params,
             road: config.road,
@@ -84,6 +88,7 @@ impl<const CAP: usize> Sim<CAP> {
             leader_position: n as f64 * spacing0,
             leader_speed: speed0,
             group_spacing: spacing0,
+            group_size,
             mean_spacing: spacing0,
             steps: 0,
             noise: stream_rng(seed, run_index, Stream::Noise),
@@ -123,23 +128,26 @@ impl<const CAP: usize> Sim<CAP> {
         let vehicles = self
             .kinds
             .iter()
+            .zip(spacing)
             .zip(self.speed.iter_mut())
             .zip(self.position.iter_mut())
             .enumerate();
-        for (i, ((&kind, v), x)) in vehicles {
+        for (i, (((&kind, &own), v), x)) in vehicles {
             let xi = standard_normal(noise);
-            let own = spacing[i];
-            let desired = match kind {
-                VehicleKind::Hv | VehicleKind::Av => own,
-                VehicleKind::Mav => anticipated_spacing(spacing, i, depth, ring),
-                VehicleKind::Pcv | VehicleKind::Pcav => group,
-                VehicleKind::Fcv | VehicleKind::Fcav => mean,
+            let (desired, noisy) = match kind {
+                VehicleKind::Hv => (own, true),
+                VehicleKind::Av => (own, false),
+                VehicleKind::Mav => (anticipated_spacing(spacing, i, depth, ring), false),
+                VehicleKind::Pcv => (group, true),
+                VehicleKind::Pcav => (group, false),
+                VehicleKind::Fcv => (mean, true),
+                VehicleKind::Fcav => (mean, false),
             };
             let mut target = p.equilibrium_speed(desired);
-            if kind.is_noisy() {
+            if noisy {
                 target += p.sigma * xi;
             }
-            let mut speed = target.max(0.0).min(p.free_flow_speed);
+            let mut speed = min(max(target, 0.0), p.free_flow_speed);
             if p.guard {
                 let bound = p.guard_speed(own);
                 if speed > bound {
@@ -180,26 +188,24 @@ impl<const CAP: usize> Sim<CAP> {
         };
         let mut min_spacing = self.metrics.min_spacing;
         let mut overlaps = 0u64;
-        let mut group_sum = 0.0;
-        let mut group_min = f64::INFINITY;
-        let mut group_size = 0usize;
         let overlap_below = p.min_spacing - OVERLAP_TOLERANCE;
-        for i in 0..n {
-            let x = self.position[i];
-            let s = ahead - x;
+        for (&x, s) in self.position.iter().zip(self.spacing.iter_mut()) {
+            *s = ahead - x;
             ahead = x;
-            self.spacing[i] = s;
-            min_spacing = min_spacing.min(s);
-            overlaps += u64::from(s < overlap_below);
-            if self.kinds[i].is_partially_connected() {
-                group_sum += s;
-                group_min = group_min.min(s);
-                group_size += 1;
-            }
+            min_spacing = min(*s, min_spacing);
+            overlaps += u64::from(*s < overlap_below);
         }
-        if group_size > 0 {
+        // The group is fixed at placement; skip the pass when there is none.
+        if self.group_size > 0 {
+            let members = self.kinds.iter().zip(self.spacing.iter());
+            let mut group_sum = 0.0;
+            let mut group_min = f64::INFINITY;
+            for (_, &s) in members.filter(|(k, _)| k.is_partially_connected()) {
+                group_sum += s;
+                group_min = min(s, group_min);
+            }
             self.group_spacing = match p.group_aggregation {
-                GroupAggregation::Mean => group_sum / group_size as f64,
+                GroupAggregation::Mean => group_sum / self.group_size as f64,
                 GroupAggregation::Min => group_min,
             };
         }

@@ -248,7 +248,9 @@ impl<const CAP: usize> Sim<CAP> {
             let _ = metrics.speed_mean.push(r.f64());
             let _ = metrics.speed_m2.push(r.f64());
         }
+        let group_size = kinds.iter().filter(|k| k.is_partially_connected()).count();
         Ok(Self {
+            group_size,
             params,
             road,
             warmup_steps,
