@@ -38,6 +38,14 @@ cargo fmt --all -- --check
 cargo clippy --workspace --all-targets -- -D warnings
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps -q
 
+step "bit-exactness guards"
+# Fused multiply-add and platform float math would make the same seed give
+# different bits on different machines (clippy.toml forbids mul_add calls too).
+if grep -rnE 'mul_add|fast.?math|\.(exp|ln|log|sqrt|powf|sin|cos)\(' kernel/src | grep -v '^[^:]*:[0-9]*:\s*//'; then
+  echo "kernel uses fused or platform float math (above); use libm" >&2
+  exit 1
+fi
+
 step "kernel for the embedded target"
 if rustup target list --installed 2>/dev/null | grep -qx "$embedded"; then
   cargo build -p stopgo-kernel --target "$embedded" --release
