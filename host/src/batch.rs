@@ -1,0 +1,261 @@
+//! Monte Carlo batches: every (arm, run) of a plan, in parallel, keyed by
+//! run index and never by thread.
+//!
+//! Jobs go to a rayon pool of `--threads` workers; each job builds its own
+//! kernel `Sim` from (seed, run index), so what a run computes does not
+//! depend on which thread ran it or when. Finished runs travel over a channel
+//! to the calling thread, which appends them to the [`checkpoint`] file,
+//! advances the progress bar and files them by (arm, run). Reduction happens
+//! afterwards, in run-index order ([`reduce`]), so the outputs are
+//! bit-identical for any thread count and any completion order, and a
+//! resumed batch is bit-identical to an uninterrupted one.
+//!
+//! Jobs are ordered run-major (run 0 of every arm, then run 1, ...), so an
+//! interrupted batch has its arms equally advanced.
+//!
+//! [`checkpoint`]: crate::checkpoint
+
+use crate::checkpoint::{Checkpoint, Header, fnv1a};
+use crate::error::Interrupted;
+use crate::plan::{CAPACITY, Plan};
+use crate::simulate::{RunResult, simulate};
+use crate::stats::{Estimate, estimate, t_quantile_975};
+use anyhow::{Context, Result, bail};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+use std::io::IsTerminal;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// How to run a batch.
+#[derive(Clone, Copy, Debug)]
+pub struct BatchOptions<'a> {
+    /// Worker threads (at least 1).
+    pub threads: usize,
+    /// Show a progress bar and ETA, if standard error is a terminal.
+    pub progress: bool,
+    /// Where to keep the checkpoint; `None` keeps none.
+    pub checkpoint: Option<&'a Path>,
+    /// Continue from the checkpoint instead of starting over.
+    pub resume: bool,
+    /// Set by a Ctrl-C or SIGTERM handler: stop starting runs.
+    pub interrupt: Option<&'a AtomicBool>,
+    /// The command that finishes an interrupted batch (for the message).
+    pub resume_hint: &'a str,
+    /// Prefix of the progress bar.
+    pub label: &'a str,
+}
+
+impl Default for BatchOptions<'_> {
+    fn default() -> Self {
+        Self {
+            threads: 1,
+            progress: false,
+            checkpoint: None,
+            resume: false,
+            interrupt: None,
+            resume_hint: "",
+            label: "",
+        }
+    }
+}
+
+/// A finished batch.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BatchOutcome {
+    /// Results by arm, then run index.
+    pub results: Vec<Vec<RunResult>>,
+    /// Runs read back from the checkpoint rather than simulated now.
+    pub resumed: usize,
+    /// Wall time of the simulation phase.
+    pub elapsed: Duration,
+}
+
+/// The stopgo build, as recorded in checkpoints and metadata.
+pub fn build_id() -> String {
+    format!(
+        "stopgo {} ({})",
+        env!("CARGO_PKG_VERSION"),
+        git_revision().unwrap_or("unknown revision")
+    )
+}
+
+/// The git revision the binary was built from, when known.
+pub fn git_revision() -> Option<&'static str> {
+    option_env!("STOPGO_GIT_REVISION").filter(|s| !s.is_empty())
+}
+
+/// The checkpoint header of `plan`'s batch.
+pub fn checkpoint_header(plan: &Plan) -> Result<Header> {
+    let scenario = toml::to_string(&plan.scenario).context("serialising the scenario")?;
+    let identity = format!("{scenario}\n{}\ncapacity {CAPACITY}", build_id());
+    Ok(Header {
+        fingerprint: fnv1a(identity.as_bytes()),
+        jobs: plan.arms.len() as u64 * plan.runs,
+        curve_len: curve_len(plan) as u32,
+    })
+}
+
+/// Length of one run's curve: followers (open road) or states (ring).
+pub fn curve_len(plan: &Plan) -> usize {
+    if plan.is_ring() {
+        plan.steps as usize + 1
+    } else {
+        plan.vehicles
+    }
+}
+
+/// Runs every (arm, run) of `plan`.
+pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
+    let start = Instant::now();
+    let arms = plan.arms.len();
+    let total = arms * plan.runs as usize;
+    let mut slots: Vec<Option<RunResult>> = vec![None; total];
+    let mut resumed = 0;
+    let mut checkpoint = match opts.checkpoint {
+        None => None,
+        Some(path) => {
+            let header = checkpoint_header(plan)?;
+            if opts.resume && path.exists() {
+                let (ck, records) = Checkpoint::resume(path, header)?;
+                for r in records {
+                    let (arm, run) = (r.arm as usize, r.run as usize);
+                    if arm >= arms || run >= plan.runs as usize {
+                        bail!(
+                            "checkpoint {} is corrupt: run {run} of arm {arm} is outside the batch",
+                            path.display()
+                        );
+                    }
+                    let job = run * arms + arm;
+                    if slots[job].is_none() {
+                        slots[job] = Some(r.result);
+                        resumed += 1;
+                    }
+                }
+                Some(ck)
+            } else {
+                Some(Checkpoint::create(path, header)?)
+            }
+        }
+    };
+    let pending: Vec<usize> = (0..total).filter(|&j| slots[j].is_none()).collect();
+
+    let bar = if opts.progress && std::io::stderr().is_terminal() {
+        ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::stderr())
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} runs, ETA {eta}",
+        )
+        .context("progress bar template")?,
+    );
+    bar.set_prefix(opts.label.to_string());
+    bar.set_position(resumed as u64);
+
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads.max(1))
+        .build()
+        .context("starting the worker threads")?;
+    let stop = AtomicBool::new(false);
+    let stopping = || {
+        stop.load(Ordering::Relaxed) || opts.interrupt.is_some_and(|f| f.load(Ordering::Relaxed))
+    };
+    let (tx, rx) = mpsc::channel::<(usize, Result<RunResult>)>();
+    let mut failure: Option<anyhow::Error> = None;
+    std::thread::scope(|scope| {
+        let pending = &pending;
+        let stopping = &stopping;
+        scope.spawn(move || {
+            pool.install(|| {
+                pending.par_iter().for_each_with(tx, |tx, &job| {
+                    if stopping() {
+                        return;
+                    }
+                    let result = simulate(plan, job % arms, (job / arms) as u64, |_| {});
+                    let _ = tx.send((job, result));
+                });
+            });
+        });
+        for (job, result) in rx {
+            let step = result.and_then(|r| {
+                if let Some(ck) = checkpoint.as_mut() {
+                    ck.append((job % arms) as u32, (job / arms) as u64, &r)?;
+                }
+                slots[job] = Some(r);
+                Ok(())
+            });
+            if let Err(e) = step {
+                stop.store(true, Ordering::Relaxed);
+                failure.get_or_insert(e);
+            }
+            bar.inc(1);
+        }
+    });
+    bar.finish_and_clear();
+    if let Some(ck) = checkpoint.as_mut() {
+        ck.sync()?;
+    }
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let completed = slots.iter().filter(|s| s.is_some()).count();
+    if completed < total {
+        return Err(Interrupted {
+            completed,
+            total,
+            resume_hint: opts.resume_hint.to_string(),
+        }
+        .into());
+    }
+    let mut results: Vec<Vec<RunResult>> = (0..arms)
+        .map(|_| Vec::with_capacity(plan.runs as usize))
+        .collect();
+    for (job, slot) in slots.into_iter().enumerate() {
+        if let Some(r) = slot {
+            results[job % arms].push(r);
+        }
+    }
+    Ok(BatchOutcome {
+        results,
+        resumed,
+        elapsed: start.elapsed(),
+    })
+}
+
+/// One arm's Monte Carlo estimates.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ArmSummary {
+    /// The curve, point by point (followers 1..=N, or steps 0..=steps).
+    pub curve: Vec<Estimate>,
+    /// The headline number (last follower's std or final spread).
+    pub headline: Estimate,
+}
+
+/// Reduces each arm's runs, in run-index order, into estimates.
+pub fn reduce(results: &[Vec<RunResult>]) -> Vec<ArmSummary> {
+    results
+        .iter()
+        .map(|runs| {
+            let t975 = t_quantile_975(runs.len().saturating_sub(1));
+            let len = runs.first().map_or(0, |r| r.curve.len());
+            let mut column = vec![0.0; runs.len()];
+            let curve = (0..len)
+                .map(|p| {
+                    for (c, r) in column.iter_mut().zip(runs) {
+                        *c = r.curve[p];
+                    }
+                    estimate(&column, t975)
+                })
+                .collect();
+            let heads: Vec<f64> = runs.iter().map(RunResult::headline).collect();
+            ArmSummary {
+                curve,
+                headline: estimate(&heads, t975),
+            }
+        })
+        .collect()
+}

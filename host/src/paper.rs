@@ -1,0 +1,299 @@
+//! `stopgo paper`: every experiment of MODEL.md section 8, on the embedded
+//! presets, into one folder.
+//!
+//! Figures are named after the experiment (`fig1_space_time.png`,
+//! `fig4_curves_mpr2pct.svg`, ...), each beside the CSV it was drawn from.
+//! `summary.md` and `summary.csv` hold the headline numbers: for each kind
+//! and MPR, the last follower's speed std on the open road (with its
+//! reduction against all HV) and the ring's cross-vehicle speed std at the
+//! end of the horizon. Each batch keeps a checkpoint until the whole paper
+//! is written, so `--resume` after an interruption redoes nothing.
+
+use crate::batch::{ArmSummary, BatchOptions, run_batch};
+use crate::cli::{
+    INTERRUPTED, PaperArgs, RunFigures, check_checkpoint, checkpoint_path, thread_count,
+    write_batch_outputs, write_run_outputs,
+};
+use crate::output::{float, metadata, now_utc, prepare_out_dir, write_atomic, write_metadata};
+use crate::plan::{Plan, percent};
+use crate::scenario::PlacementKind;
+use crate::stats::{Estimate, estimate, t_quantile_975};
+use anyhow::{Context, Result};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// One line of the summary table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SummaryRow {
+    /// Experiment number (1 to 6).
+    pub experiment: u32,
+    /// Preset name.
+    pub scenario: String,
+    /// `open` or `ring`.
+    pub road: &'static str,
+    /// Intelligent kind (HV for the baseline).
+    pub kind: &'static str,
+    /// MPR.
+    pub mpr: f64,
+    /// Intelligent vehicles on the road.
+    pub intelligent: usize,
+    /// Placement rule.
+    pub placement: &'static str,
+    /// Metric name.
+    pub metric: &'static str,
+    /// The estimate over runs.
+    pub estimate: Estimate,
+    /// `100 (1 - mean / mean_all_HV)`, when the experiment has a baseline.
+    pub reduction_pct: Option<f64>,
+}
+
+fn placement_name(plan: &Plan) -> &'static str {
+    match plan.placement {
+        PlacementKind::Random => "random",
+        PlacementKind::Even => "even",
+        PlacementKind::Block => "block",
+        PlacementKind::Explicit => "explicit",
+    }
+}
+
+/// The summary rows of one experiment.
+pub fn summary_rows(experiment: u32, plan: &Plan, headlines: &[Estimate]) -> Vec<SummaryRow> {
+    let baseline = plan
+        .arms
+        .iter()
+        .position(|a| a.is_baseline())
+        .map(|i| headlines[i].mean);
+    plan.arms
+        .iter()
+        .zip(headlines)
+        .map(|(a, e)| SummaryRow {
+            experiment,
+            scenario: plan.scenario.name.clone(),
+            road: if plan.is_ring() { "ring" } else { "open" },
+            kind: a.kind.name(),
+            mpr: a.mpr,
+            intelligent: a.intelligent,
+            placement: placement_name(plan),
+            metric: crate::output::headline_name(plan),
+            estimate: *e,
+            reduction_pct: baseline.map(|b| 100.0 * (1.0 - e.mean / b)),
+        })
+        .collect()
+}
+
+/// `summary.csv`: one row per experiment, kind and MPR.
+pub fn summary_csv(rows: &[SummaryRow]) -> Vec<u8> {
+    let mut out = String::from(
+        "experiment,scenario,road,kind,mpr,intelligent,placement,metric,mean,std_error,\
+         ci95_low,ci95_high,runs,reduction_vs_all_hv_pct\n",
+    );
+    for r in rows {
+        let e = &r.estimate;
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.experiment,
+            r.scenario,
+            r.road,
+            r.kind,
+            r.mpr,
+            r.intelligent,
+            r.placement,
+            r.metric,
+            float(e.mean),
+            float(e.std_error),
+            float(e.ci_low),
+            float(e.ci_high),
+            e.n,
+            r.reduction_pct.map_or(String::new(), float)
+        );
+    }
+    out.into_bytes()
+}
+
+/// `summary.md`: the same numbers, rounded for reading.
+pub fn summary_markdown(rows: &[SummaryRow], header: &str) -> String {
+    let mut out = String::from(header);
+    let mut last = 0;
+    for r in rows {
+        if r.experiment != last {
+            last = r.experiment;
+            let what = if r.road == "ring" {
+                "cross-vehicle speed std at the end of the horizon (m/s)"
+            } else {
+                "last follower's speed std over the window (m/s)"
+            };
+            let _ = write!(
+                out,
+                "\n## Experiment {} (`{}`): {what}\n\n| kind | MPR | intelligent | placement | runs | mean | 95 % CI | reduction vs all-HV |\n|---|---|---|---|---|---|---|---|\n",
+                r.experiment, r.scenario
+            );
+        }
+        let e = &r.estimate;
+        let ci = if e.ci_low.is_nan() {
+            "n/a (1 run)".to_string()
+        } else {
+            format!("{:.4} to {:.4}", e.ci_low, e.ci_high)
+        };
+        let reduction = r
+            .reduction_pct
+            .map_or("".to_string(), |p| format!("{p:.1} %"));
+        let _ = writeln!(
+            out,
+            "| {} | {} % | {} | {} | {} | {:.4} | {ci} | {reduction} |",
+            r.kind,
+            percent(r.mpr),
+            r.intelligent,
+            r.placement,
+            e.n,
+            e.mean
+        );
+    }
+    out
+}
+
+fn load(name: &str) -> Result<Plan> {
+    let scenario =
+        crate::presets::load(name).with_context(|| format!("preset {name} is missing"))??;
+    Plan::new(&scenario)
+}
+
+/// Runs `stopgo paper`.
+pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
+    let started = Instant::now();
+    let started_utc = now_utc();
+    let plans: Vec<Plan> = crate::presets::PRESETS
+        .iter()
+        .map(|(name, _)| load(name))
+        .collect::<Result<_>>()?;
+    let dir = prepare_out_dir(&args.out)?;
+    let prefixes: Vec<String> = (1..=plans.len()).map(|i| format!("fig{i}_")).collect();
+    for p in &prefixes {
+        check_checkpoint(&checkpoint_path(&dir, p), args.resume)?;
+    }
+    let threads = thread_count(args.threads);
+    let hint = format!(
+        "stopgo paper --out {} --threads {threads} --resume",
+        dir.display()
+    );
+    let mut rows = Vec::new();
+    let mut files: Vec<PathBuf> = Vec::new();
+    let mut timings = serde_json::Map::new();
+    let mut experiments = Vec::new();
+    for (i, plan) in plans.iter().enumerate() {
+        let experiment = i as u32 + 1;
+        let prefix = &prefixes[i];
+        let t0 = Instant::now();
+        let headlines = match experiment {
+            1 | 5 => single_runs(plan, &dir, prefix, experiment, &mut files)?,
+            _ => {
+                let ck = checkpoint_path(&dir, prefix);
+                let outcome = run_batch(
+                    plan,
+                    &BatchOptions {
+                        threads,
+                        progress: true,
+                        checkpoint: Some(&ck),
+                        resume: args.resume,
+                        interrupt: Some(&INTERRUPTED),
+                        resume_hint: &hint,
+                        label: &plan.scenario.name,
+                    },
+                )?;
+                let (summaries, written) = write_batch_outputs(plan, &dir, prefix, &outcome)?;
+                files.extend(written);
+                summaries.iter().map(|s: &ArmSummary| s.headline).collect()
+            }
+        };
+        let seconds = t0.elapsed().as_secs_f64();
+        eprintln!(
+            "experiment {experiment} ({}): {} arm(s) x {} run(s) in {seconds:.2} s",
+            plan.scenario.name,
+            plan.arms.len(),
+            plan.runs
+        );
+        timings.insert(plan.scenario.name.clone(), seconds.into());
+        rows.extend(summary_rows(experiment, plan, &headlines));
+        experiments.push(metadata(plan, "paper")?);
+    }
+    let header = format!(
+        "# stopgo paper: headline numbers\n\nMODEL.md section 8 on the embedded presets \
+         (`stopgo scenario show NAME` prints each). Open road: the last follower's speed \
+         standard deviation over the measurement window; ring: the cross-vehicle speed standard \
+         deviation at the end of the horizon. Means over runs with Student-t 95 % confidence \
+         intervals; the reduction is against the all-HV run of the same experiment, which \
+         sees the same noise (common random numbers). Generated {started_utc} by {}.\n",
+        crate::batch::build_id()
+    );
+    let csv = dir.join("summary.csv");
+    write_atomic(&csv, &summary_csv(&rows))?;
+    let md = dir.join("summary.md");
+    write_atomic(&md, summary_markdown(&rows, &header).as_bytes())?;
+    files.extend([csv, md]);
+    let names: Vec<String> = files
+        .iter()
+        .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    let meta = serde_json::json!({
+        "command": "paper",
+        "argv": std::env::args().collect::<Vec<_>>(),
+        "stopgo_version": env!("CARGO_PKG_VERSION"),
+        "git_revision": crate::batch::git_revision(),
+        "threads": threads,
+        "started_utc": started_utc,
+        "timings": {
+            "experiment_seconds": timings,
+            "wall_seconds": started.elapsed().as_secs_f64(),
+        },
+        "experiments": experiments,
+        "files": names,
+    });
+    write_metadata(&dir, &meta)?;
+    for p in &prefixes {
+        let ck = checkpoint_path(&dir, p);
+        if ck.exists() {
+            std::fs::remove_file(&ck)
+                .with_context(|| format!("removing the finished checkpoint {}", ck.display()))?;
+        }
+    }
+    print!("{}", summary_markdown(&rows, ""));
+    println!(
+        "\npaper written to {} in {:.1} s",
+        dir.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// Experiments 1 and 5: one run of each arm, drawn as trajectories.
+fn single_runs(
+    plan: &Plan,
+    dir: &Path,
+    prefix: &str,
+    experiment: u32,
+    files: &mut Vec<PathBuf>,
+) -> Result<Vec<Estimate>> {
+    let figures = if experiment == 1 {
+        RunFigures {
+            by_speed: true,
+            by_kind: false,
+            speed_over_time: false,
+        }
+    } else {
+        RunFigures {
+            by_speed: false,
+            by_kind: true,
+            speed_over_time: true,
+        }
+    };
+    let (results, written) = write_run_outputs(plan, dir, prefix, 0, figures)?;
+    files.extend(written);
+    let runs = dir.join(format!("{prefix}runs.csv"));
+    write_atomic(&runs, &crate::output::runs_csv(plan, &results, 0))?;
+    files.push(runs);
+    Ok(results
+        .iter()
+        .map(|r| estimate(&[r[0].headline()], t_quantile_975(0)))
+        .collect())
+}

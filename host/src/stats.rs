@@ -1,0 +1,173 @@
+//! Monte Carlo estimates: mean, standard error and a 95 % confidence interval.
+//!
+//! Per-run values are reduced in run-index order, always with the same
+//! sequence of floating-point operations, so an estimate is bit-identical
+//! whatever the thread count or the order in which runs finished. The
+//! interval is Student's t (`mean +- t(0.975, n - 1) * se`), with the
+//! quantile computed from the regularised incomplete beta function through
+//! `libm`, so it is the same on every platform.
+
+/// A Monte Carlo estimate of one quantity from `n` runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    /// Mean over runs.
+    pub mean: f64,
+    /// Standard error of the mean: sample standard deviation / sqrt(n)
+    /// (NaN for a single run).
+    pub std_error: f64,
+    /// Lower end of the 95 % confidence interval (NaN for a single run).
+    pub ci_low: f64,
+    /// Upper end of the 95 % confidence interval (NaN for a single run).
+    pub ci_high: f64,
+    /// Number of runs.
+    pub n: usize,
+}
+
+/// Estimates the mean of `values` (in run-index order) with its 95 % CI.
+/// `t975` is [`t_quantile_975`] of `values.len() - 1` degrees of freedom
+/// (passed in so that a curve computes it once).
+pub fn estimate(values: &[f64], t975: f64) -> Estimate {
+    let n = values.len();
+    let mean = values.iter().sum::<f64>() / n as f64;
+    if n < 2 {
+        return Estimate {
+            mean,
+            std_error: f64::NAN,
+            ci_low: f64::NAN,
+            ci_high: f64::NAN,
+            n,
+        };
+    }
+    // Two-pass sample variance: no cancellation.
+    let ss: f64 = values.iter().map(|&v| (v - mean) * (v - mean)).sum();
+    let std_error = libm::sqrt(ss / (n - 1) as f64 / n as f64);
+    Estimate {
+        mean,
+        std_error,
+        ci_low: mean - t975 * std_error,
+        ci_high: mean + t975 * std_error,
+        n,
+    }
+}
+
+/// The 0.975 quantile of Student's t with `df` degrees of freedom (NaN for
+/// `df = 0`), to about 1e-12 relative: bisection on the CDF.
+pub fn t_quantile_975(df: usize) -> f64 {
+    if df == 0 {
+        return f64::NAN;
+    }
+    let nu = df as f64;
+    // Upper tail P(T > t) = I_{nu / (nu + t^2)}(nu / 2, 1 / 2) / 2.
+    let upper = |t: f64| 0.5 * incomplete_beta(nu / (nu + t * t), 0.5 * nu, 0.5);
+    let (mut lo, mut hi) = (0.0_f64, 1.0e3_f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if upper(mid) > 0.025 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi - lo <= 1e-14 * hi {
+            break;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Regularised incomplete beta function `I_x(a, b)` (continued fraction,
+/// Numerical Recipes' `betai`).
+fn incomplete_beta(x: f64, a: f64, b: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    if x >= 1.0 {
+        return 1.0;
+    }
+    let ln_front = libm::lgamma(a + b) - libm::lgamma(a) - libm::lgamma(b)
+        + a * libm::log(x)
+        + b * libm::log(1.0 - x);
+    let front = libm::exp(ln_front);
+    if x < (a + 1.0) / (a + b + 2.0) {
+        front * beta_continued_fraction(x, a, b) / a
+    } else {
+        1.0 - front * beta_continued_fraction(1.0 - x, b, a) / b
+    }
+}
+
+fn beta_continued_fraction(x: f64, a: f64, b: f64) -> f64 {
+    const TINY: f64 = 1e-300;
+    let (qab, qap, qam) = (a + b, a + 1.0, a - 1.0);
+    let mut c = 1.0;
+    let mut d = 1.0 - qab * x / qap;
+    if d.abs() < TINY {
+        d = TINY;
+    }
+    d = 1.0 / d;
+    let mut h = d;
+    for m in 1..=300 {
+        let m = m as f64;
+        let m2 = 2.0 * m;
+        let aa = m * (b - m) * x / ((qam + m2) * (a + m2));
+        d = 1.0 + aa * d;
+        if d.abs() < TINY {
+            d = TINY;
+        }
+        c = 1.0 + aa / c;
+        if c.abs() < TINY {
+            c = TINY;
+        }
+        d = 1.0 / d;
+        h *= d * c;
+        let aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2));
+        d = 1.0 + aa * d;
+        if d.abs() < TINY {
+            d = TINY;
+        }
+        c = 1.0 + aa / c;
+        if c.abs() < TINY {
+            c = TINY;
+        }
+        d = 1.0 / d;
+        let del = d * c;
+        h *= del;
+        if (del - 1.0).abs() < 1e-15 {
+            break;
+        }
+    }
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn t_quantiles_match_tables() {
+        // Reference values from mpmath at 30 digits (root of the regularised
+        // incomplete beta), rounded to 12 decimals.
+        for (df, t) in [
+            (1, 12.706_204_736_175),
+            (2, 4.302_652_729_749),
+            (3, 3.182_446_305_284),
+            (9, 2.262_157_162_798),
+            (99, 1.984_216_951_586),
+            (499, 1.964_729_390_988),
+        ] {
+            let q = t_quantile_975(df);
+            assert!((q - t).abs() < 1e-11, "df {df}: {q} vs {t}");
+        }
+        assert!(t_quantile_975(0).is_nan());
+    }
+
+    #[test]
+    fn estimate_of_known_values() {
+        let e = estimate(&[1.0, 2.0, 3.0, 4.0], t_quantile_975(3));
+        assert_eq!(e.mean, 2.5);
+        // Sample variance 5/3, se = sqrt(5/12).
+        assert!((e.std_error - (5.0f64 / 12.0).sqrt()).abs() < 1e-15);
+        assert!((e.ci_high - e.mean - 3.182_446_305 * e.std_error).abs() < 1e-8);
+        let single = estimate(&[7.0], f64::NAN);
+        assert_eq!(single.mean, 7.0);
+        assert!(single.std_error.is_nan());
+    }
+}
