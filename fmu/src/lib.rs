@@ -1,1 +1,37 @@
-//! FMI 2.0 co-simulation export of the stopgo kernel (filled by the FMU issue).
+//! # stopgo-fmu
+//!
+//! `stopgo.fmu`: the stopgo kernel as an FMI 2.0 co-simulation slave, so that
+//! co-simulation tools can put a stopgo platoon or ring beside other models
+//! (a leader trajectory from another FMU or from measured data drives the
+//! platoon; every vehicle's speed and the oscillation metrics come back).
+//! It is the second front door onto the kernel, beside the `stopgo` CLI:
+//! parameters become a kernel [`Config`](stopgo_kernel::Config) validated by
+//! [`Sim::new`](stopgo_kernel::Sim::new), and `fmi2DoStep` calls the kernel's
+//! own [`Sim::step`](stopgo_kernel::Sim::step), so the same scenario, seed and
+//! run index give the same bits here and in `stopgo run`.
+//!
+//! - [`variables`]: the one table of variables; get/set and
+//!   `modelDescription.xml` both come from it.
+//! - [`instance`]: one instance in safe Rust (state machine, dispatch, stepping).
+//! - [`state`]: the serialized FMU state format.
+//! - [`description`]: `modelDescription.xml` and the HTML documentation.
+//! - [`logging`]: the declared log categories.
+//! - [`ffi`]: the exported `extern "C"` functions, the only `unsafe` code.
+//!
+//! `fmu/build.sh` builds `target/fmu/stopgo.fmu`.
+#![deny(unsafe_code)]
+#![deny(missing_docs)]
+
+pub mod description;
+pub mod error;
+#[allow(unsafe_code, missing_docs)]
+pub mod ffi;
+pub mod instance;
+pub mod logging;
+pub mod state;
+pub mod variables;
+
+pub use description::{MODEL_IDENTIFIER, documentation_html, guid, model_description_xml};
+pub use error::FmuError;
+pub use instance::{FmuSim, Instance, Phase};
+pub use variables::CAPACITY;

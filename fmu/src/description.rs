@@ -1,0 +1,304 @@
+//! `modelDescription.xml` and `documentation/index.html`, written from the
+//! variable table.
+//!
+//! Nothing here is maintained by hand: [`model_description_xml`] walks
+//! [`variables`](crate::variables::variables) and the enumeration types, and
+//! the GUID is a hash of the rest of the document, so it changes exactly when
+//! the interface does. `fmu/build.sh` writes both files through the
+//! `stopgo-fmu-description` binary; `fmi2Instantiate` checks the GUID it is
+//! given against [`guid`].
+
+use crate::logging::Category;
+use crate::variables::{
+    Causality, ENUMERATION_TYPES, Initial, Value, ValueType, Variable, variables,
+};
+use std::fmt::Write;
+use std::sync::LazyLock;
+use stopgo_kernel::Params;
+
+/// The FMU's model identifier: the shared library is
+/// `binaries/<platform>/stopgo.so`.
+pub const MODEL_IDENTIFIER: &str = "stopgo";
+
+/// Stop time of the DefaultExperiment, s (400 steps of the default tau).
+pub const DEFAULT_STOP_TIME: f64 = 600.0;
+
+const GUID_PLACEHOLDER: &str = "@GUID@";
+
+static DESCRIPTION: LazyLock<(String, String)> = LazyLock::new(|| {
+    let template = render(GUID_PLACEHOLDER);
+    let guid = guid_of(&template);
+    (template.replace(GUID_PLACEHOLDER, &guid), guid)
+});
+
+/// The complete `modelDescription.xml`.
+pub fn model_description_xml() -> &'static str {
+    &DESCRIPTION.0
+}
+
+/// The GUID of this build's interface.
+pub fn guid() -> &'static str {
+    &DESCRIPTION.1
+}
+
+/// FNV-1a over the document with two offset bases, formatted as a GUID.
+fn guid_of(text: &str) -> String {
+    let fnv = |basis: u64| {
+        text.bytes().fold(basis, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01B3)
+        })
+    };
+    let a = fnv(0xCBF2_9CE4_8422_2325);
+    let b = fnv(0x6C62_272E_07BB_0142);
+    format!(
+        "{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}",
+        a >> 32,
+        (a >> 16) & 0xFFFF,
+        a & 0xFFFF,
+        b >> 48,
+        b & 0xFFFF_FFFF_FFFF
+    )
+}
+
+/// Escapes text for an XML or HTML attribute or element.
+pub fn escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// A start value as the XML writes it (Reals in Rust's shortest round-trip form).
+pub fn format_value(value: &Value) -> String {
+    match value {
+        Value::Real(v) => format!("{v}"),
+        Value::Integer(v) => v.to_string(),
+        Value::Boolean(v) => v.to_string(),
+        Value::String(s) => s.clone(),
+    }
+}
+
+fn type_element(var: &Variable) -> String {
+    let mut attrs = String::new();
+    if let ValueType::Enumeration(ty) = var.value_type {
+        let _ = write!(attrs, " declaredType=\"{}\"", ty.name);
+    }
+    if let Some(unit) = var.unit {
+        let _ = write!(attrs, " unit=\"{}\"", escape(unit));
+    }
+    if let Some(start) = &var.start {
+        let _ = write!(attrs, " start=\"{}\"", escape(&format_value(start)));
+    }
+    let name = match var.value_type {
+        ValueType::Real => "Real",
+        ValueType::Integer => "Integer",
+        ValueType::Boolean => "Boolean",
+        ValueType::String => "String",
+        ValueType::Enumeration(_) => "Enumeration",
+    };
+    format!("<{name}{attrs}/>")
+}
+
+fn render(guid: &str) -> String {
+    let tau = Params::default().time_gap;
+    let mut x = String::with_capacity(1 << 20);
+    x.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    let _ = writeln!(
+        x,
+        "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"stopgo\" guid=\"{guid}\"\n  \
+         description=\"Newell's car-following model with white-noise perception error \
+         (Martinez, ITSC 2023): a platoon behind a leader or a ring, seven vehicle kinds\"\n  \
+         version=\"{}\" generationTool=\"stopgo-fmu {}\" license=\"MIT OR Apache-2.0\"\n  \
+         variableNamingConvention=\"structured\" numberOfEventIndicators=\"0\">",
+        env!("CARGO_PKG_VERSION"),
+        env!("CARGO_PKG_VERSION"),
+    );
+    let _ = writeln!(
+        x,
+        "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" needsExecutionTool=\"false\" \
+         canHandleVariableCommunicationStepSize=\"true\" canInterpolateInputs=\"false\" \
+         maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" \
+         canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"true\" \
+         canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" \
+         providesDirectionalDerivative=\"false\"/>"
+    );
+    x.push_str(
+        "  <UnitDefinitions>\n    <Unit name=\"m\"><BaseUnit m=\"1\"/></Unit>\n    \
+         <Unit name=\"m/s\"><BaseUnit m=\"1\" s=\"-1\"/></Unit>\n    \
+         <Unit name=\"s\"><BaseUnit s=\"1\"/></Unit>\n  </UnitDefinitions>\n",
+    );
+    x.push_str("  <TypeDefinitions>\n");
+    for ty in ENUMERATION_TYPES {
+        let _ = writeln!(
+            x,
+            "    <SimpleType name=\"{}\">\n      <Enumeration>",
+            ty.name
+        );
+        for (name, value, description) in ty.items {
+            let _ = writeln!(
+                x,
+                "        <Item name=\"{}\" value=\"{value}\" description=\"{}\"/>",
+                escape(name),
+                escape(description)
+            );
+        }
+        x.push_str("      </Enumeration>\n    </SimpleType>\n");
+    }
+    x.push_str("  </TypeDefinitions>\n  <LogCategories>\n");
+    for c in Category::ALL {
+        let _ = writeln!(
+            x,
+            "    <Category name=\"{}\" description=\"{}\"/>",
+            c.name(),
+            escape(c.description())
+        );
+    }
+    x.push_str("  </LogCategories>\n");
+    let _ = writeln!(
+        x,
+        "  <DefaultExperiment startTime=\"0\" stopTime=\"{DEFAULT_STOP_TIME}\" stepSize=\"{tau}\"/>"
+    );
+    x.push_str("  <ModelVariables>\n");
+    let mut outputs = Vec::new();
+    let mut initial_unknowns = Vec::new();
+    for (i, var) in variables().iter().enumerate() {
+        let index = i + 1;
+        let initial = var
+            .initial
+            .map(|init| format!(" initial=\"{}\"", init.name()))
+            .unwrap_or_default();
+        let _ = writeln!(
+            x,
+            "    <!-- {index} --><ScalarVariable name=\"{}\" valueReference=\"{}\" \
+             description=\"{}\" causality=\"{}\" variability=\"{}\"{initial}>{}</ScalarVariable>",
+            escape(&var.name),
+            var.value_reference,
+            escape(&var.description),
+            var.causality.name(),
+            var.variability.name(),
+            type_element(var),
+        );
+        if var.causality == Causality::Output {
+            outputs.push(index);
+        }
+        let calculated = var.initial == Some(Initial::Calculated);
+        if calculated
+            && matches!(
+                var.causality,
+                Causality::Output | Causality::CalculatedParameter
+            )
+        {
+            initial_unknowns.push(index);
+        }
+    }
+    x.push_str("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
+    for i in &outputs {
+        let _ = writeln!(x, "      <Unknown index=\"{i}\"/>");
+    }
+    x.push_str("    </Outputs>\n    <InitialUnknowns>\n");
+    for i in &initial_unknowns {
+        let _ = writeln!(x, "      <Unknown index=\"{i}\"/>");
+    }
+    x.push_str("    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n");
+    x
+}
+
+/// `documentation/index.html`: how to use the FMU, and the variable table.
+pub fn documentation_html() -> String {
+    let tau = Params::default().time_gap;
+    let mut h = String::with_capacity(1 << 20);
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+         <title>stopgo FMU</title></head><body>\n<h1>stopgo {version}: FMI 2.0 co-simulation</h1>\n\
+         <p>Newell's simplified car-following model with a white-noise perception error \
+         (I. Mart&iacute;nez, IEEE ITSC 2023) on an open road behind an exogenous leader or on a \
+         ring, with seven vehicle kinds. The FMU drives the stopgo kernel's own step, so a run \
+         here gives the same bits as <code>stopgo run</code> with the same scenario, seed and \
+         run index.</p>\n\
+         <h2>Stepping</h2>\n<ul>\
+         <li>The internal step is the time gap <code>time_gap</code> (default {tau} s); the model \
+         is not sub-stepped. Every communication step must be a whole multiple of it (relative \
+         tolerance {tol}), otherwise <code>fmi2DoStep</code> returns fmi2Error. Time is \
+         <code>start + steps * time_gap</code>.</li>\
+         <li>The input <code>leader_speed</code> (open road only; ignored on the ring) is held \
+         over each communication step. If it is never set, the leader drives at \
+         V(initial_spacing).</li>\
+         <li>Parameters are checked at <code>fmi2ExitInitializationMode</code>; an invalid value \
+         gives fmi2Error and a log line naming the variable, the value and what is allowed.</li>\
+         <li>FMU states can be got, set, serialized and deserialized (versioned byte format).</li>\
+         <li>Capacity: {cap} vehicles. Per-vehicle arrays are numbered as in the model: on the \
+         open road vehicle 0 is the leader and followers are 1..N; on the ring vehicles are \
+         0..N-1. Elements with no vehicle read NaN (Reals) or -1 (<code>vehicle_kind</code>); so \
+         do the leader's <code>spacing</code>, <code>speed_std</code> and \
+         <code>vehicle_kind</code>.</li>\
+         <li>Seed: <code>seed_hi</code> and <code>seed_lo</code> are the two 32-bit halves of \
+         the 64-bit seed of <code>stopgo run --seed</code>.</li></ul>\n\
+         <h2>Log categories</h2>\n<ul>",
+        version = env!("CARGO_PKG_VERSION"),
+        tol = crate::instance::STEP_TOLERANCE,
+        cap = crate::variables::CAPACITY,
+    );
+    for c in Category::ALL {
+        let _ = write!(
+            h,
+            "<li><code>{}</code>: {}</li>",
+            c.name(),
+            escape(c.description())
+        );
+    }
+    h.push_str(
+        "</ul>\n<h2>Variables</h2>\n<table border=\"1\"><tr><th>name</th><th>vr</th>\
+         <th>type</th><th>causality</th><th>variability</th><th>start</th><th>unit</th>\
+         <th>description</th></tr>\n",
+    );
+    for var in variables() {
+        // One row per array rather than 401: the first element stands for all.
+        if var.name.ends_with(']') && !var.name.ends_with("[0]") {
+            continue;
+        }
+        let name = var
+            .name
+            .strip_suffix("[0]")
+            .map(|n| format!("{n}[0..={}]", crate::variables::CAPACITY))
+            .unwrap_or_else(|| var.name.clone());
+        let ty = match var.value_type {
+            ValueType::Enumeration(t) => format!(
+                "{} ({})",
+                t.name,
+                t.items
+                    .iter()
+                    .map(|(n, v, _)| format!("{v} = {n}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            other => other.access().name().to_owned(),
+        };
+        let _ = writeln!(
+            h,
+            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
+             <td>{}</td><td>{}</td><td>{}</td></tr>",
+            escape(&name),
+            var.value_reference,
+            escape(&ty),
+            var.causality.name(),
+            var.variability.name(),
+            var.start
+                .as_ref()
+                .map(|v| escape(&format_value(v)))
+                .unwrap_or_default(),
+            var.unit.unwrap_or(""),
+            escape(&var.description),
+        );
+    }
+    h.push_str("</table>\n</body></html>\n");
+    h
+}
