@@ -10,11 +10,12 @@
 //! the family `sans-serif` and leaves glyphs to the viewer.
 //!
 //! Large inputs are reduced to what the pixels can show before drawing: a curve keeps, per pixel
-//! column, its first, lowest, highest and last point; a trajectory keeps a point only once it has
-//! moved a few pixels from the last kept one, and a kept segment is coloured by the mean speed of
-//! the samples it replaces. Consecutive segments of one colour are drawn as one polyline, which
-//! keeps a 200-vehicle, 2400-step diagram's SVG at a few megabytes and its rendering well under a
-//! second.
+//! column, its first, lowest, highest and last point; a trajectory is simplified to a polyline
+//! that passes within 0.75 px of every sample (a lap at steady speed is one segment), each kept
+//! segment coloured by the mean speed of the samples it replaces, and consecutive segments of
+//! one colour drawn as one polyline. A 200-vehicle, 2401-sample ring diagram then renders (PNG
+//! and SVG) in under 0.1 s in a release build, with an SVG of about 0.2 MB; the heaviest SVG
+//! seen, 100 vehicles in stop-and-go over 400 samples, is about 2 MB.
 
 use std::sync::OnceLock;
 
@@ -775,7 +776,8 @@ impl Plan for SpaceTimePlan<'_> {
             .filter(|&i| tracks[i].highlighted)
             .collect();
 
-        let (highlight_colour, plain_label) = match self.chart.colouring {
+        // Plain vehicles first, highlighted ones on top of them.
+        let highlight_colour = match self.chart.colouring {
             Colouring::BySpeed { max_speed } => {
                 let mut paths = Vec::new();
                 for &i in &plain {
@@ -786,7 +788,7 @@ impl Plan for SpaceTimePlan<'_> {
                     }
                 }
                 chart.draw_series(paths).map_err(drawing_error)?;
-                (BLACK, None)
+                BLACK
             }
             Colouring::ByKind => {
                 let style = HV_GREY.stroke_width(1);
@@ -803,7 +805,7 @@ impl Plan for SpaceTimePlan<'_> {
                         PathElement::new(vec![(x, y), (x + 24, y)], HV_GREY.stroke_width(2))
                     });
                 }
-                (HIGHLIGHT_RED, Some(()))
+                HIGHLIGHT_RED
             }
         };
         if !highlighted.is_empty() {
@@ -820,7 +822,6 @@ impl Plan for SpaceTimePlan<'_> {
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 24, y)], highlight_colour.stroke_width(3))
                 });
-            let _ = plain_label;
             chart
                 .configure_series_labels()
                 .position(SeriesLabelPosition::UpperLeft)
