@@ -136,6 +136,10 @@ pub struct PaperArgs {
     /// Finish an interrupted `paper` from the checkpoints in the output folder.
     #[arg(long)]
     pub resume: bool,
+    /// Caps every experiment's runs at N, for a quick check of the whole
+    /// pipeline (the summary and metadata.json record it). Default: no cap.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_runs: Option<u64>,
 }
 
 fn parse_seed_arg(text: &str) -> Result<u64, String> {

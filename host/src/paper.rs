@@ -153,9 +153,12 @@ pub fn summary_markdown(rows: &[SummaryRow], header: &str) -> String {
     out
 }
 
-fn load(name: &str) -> Result<Plan> {
-    let scenario =
+fn load(name: &str, max_runs: Option<u64>) -> Result<Plan> {
+    let mut scenario =
         crate::presets::load(name).with_context(|| format!("preset {name} is missing"))??;
+    if let Some(cap) = max_runs {
+        scenario.runs = scenario.runs.min(i64::try_from(cap).unwrap_or(i64::MAX));
+    }
     Plan::new(&scenario)
 }
 
@@ -165,7 +168,7 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
     let started_utc = now_utc();
     let plans: Vec<Plan> = crate::presets::PRESETS
         .iter()
-        .map(|(name, _)| load(name))
+        .map(|(name, _)| load(name, args.max_runs))
         .collect::<Result<_>>()?;
     let dir = prepare_out_dir(&args.out)?;
     let prefixes: Vec<String> = (1..=plans.len()).map(|i| format!("fig{i}_")).collect();
@@ -223,8 +226,11 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
          standard deviation over the measurement window; ring: the cross-vehicle speed standard \
          deviation at the end of the horizon. Means over runs with Student-t 95 % confidence \
          intervals; the reduction is against the all-HV run of the same experiment, which \
-         sees the same noise (common random numbers). Generated {started_utc} by {}.\n",
-        crate::batch::build_id()
+         sees the same noise (common random numbers). Generated {started_utc} by {}.\n{}",
+        crate::batch::build_id(),
+        args.max_runs.map_or(String::new(), |n| format!(
+            "\n**Quick check: every experiment's runs capped at {n} (`--max-runs`).**\n"
+        ))
     );
     let csv = dir.join("summary.csv");
     write_atomic(&csv, &summary_csv(&rows))?;
@@ -241,6 +247,7 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
         "stopgo_version": env!("CARGO_PKG_VERSION"),
         "git_revision": crate::batch::git_revision(),
         "threads": threads,
+        "max_runs": args.max_runs,
         "started_utc": started_utc,
         "timings": {
             "experiment_seconds": timings,
