@@ -99,21 +99,27 @@ fn log_to(
     message: &str,
 ) {
     let Some(logger) = logger else { return };
-    // '#' starts a value-reference escape in FMI log messages: double it.
-    let text = message.replace('#', "##").replace('\0', "?");
+    // The message is passed as the format string itself, with no variadic
+    // arguments: loggers that do not format (ctypes callbacks cannot read C
+    // varargs) then still show the text. '%' is doubled so that loggers that
+    // do format print it as is, and '#' is doubled because it starts a
+    // value-reference escape in FMI log messages.
+    let text = message
+        .replace('%', "%%")
+        .replace('#', "##")
+        .replace('\0', "?");
     let (Ok(text), Ok(category)) = (CString::new(text), CString::new(category.name())) else {
         return;
     };
     // SAFETY: `logger` is the importer's fmi2CallbackLogger; every string is
-    // NUL-terminated and outlives the call, and the format "%s" consumes
-    // exactly the one `char *` argument passed after it.
+    // NUL-terminated and outlives the call, and the format has no conversion
+    // specifiers (every '%' is doubled), so no variadic argument is read.
     unsafe {
         logger(
             environment,
             instance_name.as_ptr(),
             status,
             category.as_ptr(),
-            c"%s".as_ptr(),
             text.as_ptr(),
         );
     }

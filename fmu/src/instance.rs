@@ -16,7 +16,6 @@ use crate::variables::{
 };
 use stopgo_kernel::{
     Config, Field, Fleet, GroupAggregation, Params, Placement, Road, Sim, VehicleKind,
-    check_leader_speed,
 };
 
 /// The kernel instance of the FMU.
@@ -331,8 +330,9 @@ impl Parameters {
 pub struct Instance {
     pub(crate) phase: Phase,
     pub(crate) parameters: Parameters,
-    /// The `leader_speed` input, once set; until then the leader keeps the
-    /// kernel's initial speed V(s0).
+    /// The `leader_speed` input, once set (it is also in the simulation,
+    /// on the open road); until then the leader keeps the kernel's initial
+    /// speed V(s0).
     pub(crate) leader_speed: Option<f64>,
     pub(crate) start_time: f64,
     pub(crate) stop_time: Option<f64>,
@@ -446,11 +446,6 @@ impl Instance {
     /// kernel simulation, and checks the leader input.
     pub fn exit_initialization_mode(&mut self) -> Result<(), FmuError> {
         self.current_sim()?;
-        if let (Some(v), Some(Road::Open { .. })) =
-            (self.leader_speed, self.sim.as_ref().map(|s| s.road()))
-        {
-            check_leader_speed(v)?;
-        }
         self.phase = Phase::StepComplete;
         Ok(())
     }
@@ -467,10 +462,15 @@ impl Instance {
         Ok(())
     }
 
-    /// The simulation, building it from the parameters in initialization mode.
+    /// The simulation, building it from the parameters (and the leader
+    /// input, on the open road) in initialization mode.
     fn current_sim(&mut self) -> Result<&FmuSim, FmuError> {
         if self.sim.is_none() {
-            self.sim = Some(self.parameters.build_sim()?);
+            let mut sim = self.parameters.build_sim()?;
+            if let (Some(v), Road::Open { .. }) = (self.leader_speed, sim.road()) {
+                sim.set_leader_speed(v)?;
+            }
+            self.sim = Some(sim);
         }
         match &self.sim {
             Some(sim) => Ok(sim),
@@ -531,8 +531,17 @@ impl Instance {
                 self.sim = None;
             }
             (Binding::LeaderSpeed, Value::Real(v)) => {
-                if self.phase == Phase::StepComplete && self.is_open_road() {
-                    check_leader_speed(v)?;
+                match self.sim.as_deref_mut() {
+                    // Initialized: the leader drives at v from now on, so
+                    // speed[0] reads v back at once (as the CLI's constant
+                    // leader_speed is in force from time 0).
+                    Some(sim) if self.phase == Phase::StepComplete => {
+                        if let Road::Open { .. } = sim.road() {
+                            sim.set_leader_speed(v)?;
+                        }
+                    }
+                    // Before: checked and applied when the simulation is built.
+                    _ => self.sim = None,
                 }
                 self.leader_speed = Some(v);
             }
@@ -561,14 +570,13 @@ impl Instance {
     }
 
     /// fmi2DoStep: `communication_step / tau` calls of the kernel's
-    /// `Sim::step`, the leader input held over all of them.
+    /// `Sim::step`; the leader input in force is held over all of them.
     pub fn do_step(
         &mut self,
         current_communication_point: f64,
         communication_step: f64,
     ) -> Result<(), FmuError> {
         let now = self.time();
-        let open_road = self.is_open_road();
         let Some(sim) = self.sim.as_deref_mut() else {
             unreachable!("a simulation exists in stepComplete")
         };
@@ -587,9 +595,6 @@ impl Instance {
             && end > stop + STEP_TOLERANCE * tau.max(stop.abs())
         {
             return Err(FmuError::BeyondStopTime { end, stop });
-        }
-        if open_road && let Some(v) = self.leader_speed {
-            sim.set_leader_speed(v)?;
         }
         for _ in 0..steps {
             sim.step();

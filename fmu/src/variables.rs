@@ -663,9 +663,10 @@ fn build_table() -> Vec<Variable> {
         initial: None,
         start: Some(Value::Real(v0)),
         unit: Some("m/s"),
-        description: "open-road leader speed, held over each communication step (ignored on \
-                      the ring); if never set, the leader drives at V(initial_spacing), which \
-                      is the start value for the default parameters"
+        description: "open-road leader speed from now on, held over each communication step \
+                      (ignored on the ring; speed[0] reads it back); if never set, the leader \
+                      drives at V(initial_spacing), which is the start value for the default \
+                      parameters"
             .to_owned(),
         binding: Binding::LeaderSpeed,
     });
@@ -759,7 +760,7 @@ fn build_table() -> Vec<Variable> {
                 "speed",
                 real,
                 Some("m/s"),
-                "speed over the last step",
+                "speed over the last step (the leader: its speed from now on)",
                 Causality::Output,
                 Variability::Discrete,
             ),
