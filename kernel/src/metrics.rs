@@ -53,15 +53,13 @@ impl<const CAP: usize> Metrics<CAP> {
     pub(crate) fn record_speeds(&mut self, speeds: &[f64]) {
         self.window_count += 1;
         let inv_count = 1.0 / self.window_count as f64;
-        for ((mean, m2), &v) in self
-            .speed_mean
-            .iter_mut()
-            .zip(self.speed_m2.iter_mut())
-            .zip(speeds)
-        {
-            let delta = v - *mean;
-            *mean += delta * inv_count;
-            *m2 += delta * (v - *mean);
+        let n = speeds.len();
+        let (mean, m2) = (&mut self.speed_mean[..n], &mut self.speed_m2[..n]);
+        for i in 0..n {
+            let v = speeds[i];
+            let delta = v - mean[i];
+            mean[i] += delta * inv_count;
+            m2[i] += delta * (v - mean[i]);
         }
     }
 

@@ -42,13 +42,74 @@ pub struct Sim<const CAP: usize> {
     pub(crate) leader_speed: f64,
     /// Aggregate spacing of the partially connected group in the current state.
     pub(crate) group_spacing: f64,
-    /// Number of partially connected vehicles (fixed at placement).
-    pub(crate) group_size: usize,
     /// Mean spacing `s_bar` of the whole road in the current state.
     pub(crate) mean_spacing: f64,
     pub(crate) steps: u64,
     pub(crate) noise: Xoshiro256PlusPlus,
     pub(crate) metrics: Metrics<CAP>,
+    /// Noise amplitude of each slot: `sigma` for noisy kinds, 0 otherwise
+    /// (follows from the kinds and `sigma`, fixed at placement).
+    pub(crate) noise_scale: Vec<f64, CAP>,
+    /// Slots whose desired spacing is not their own: MAV, PC*, FC* (fixed).
+    pub(crate) coupled: Vec<usize, CAP>,
+    /// Number of partially connected vehicles (fixed).
+    pub(crate) group_size: usize,
+    /// Per-step work space (not state).
+    pub(crate) scratch: Scratch<CAP>,
+}
+
+/// Work space of one step: this step's normal draws and desired spacings.
+///
+/// Its contents are overwritten before they are read in every step, so it
+/// is not part of the state: it is not saved, and it never makes two
+/// simulations unequal.
+#[derive(Clone)]
+pub(crate) struct Scratch<const CAP: usize> {
+    draws: Vec<f64, CAP>,
+    desired: Vec<f64, CAP>,
+}
+
+impl<const CAP: usize> Scratch<CAP> {
+    pub(crate) fn new(vehicles: usize) -> Self {
+        let mut draws = Vec::new();
+        let mut desired = Vec::new();
+        // vehicles <= CAP was validated, so these cannot fail.
+        let _ = draws.resize(vehicles, 0.0);
+        let _ = desired.resize(vehicles, 0.0);
+        Self { draws, desired }
+    }
+}
+
+impl<const CAP: usize> PartialEq for Scratch<CAP> {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl<const CAP: usize> core::fmt::Debug for Scratch<CAP> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("Scratch")
+    }
+}
+
+/// The fixed per-slot facts that follow from the kinds and parameters:
+/// noise amplitudes, coupled slots and the partial group's size.
+pub(crate) fn derive<const CAP: usize>(
+    kinds: &[VehicleKind],
+    params: &Params,
+) -> (Vec<f64, CAP>, Vec<usize, CAP>, usize) {
+    let mut noise_scale = Vec::new();
+    let mut coupled = Vec::new();
+    let mut group_size = 0;
+    // kinds.len() <= CAP, so the pushes cannot fail.
+    for (slot, &kind) in kinds.iter().enumerate() {
+        let _ = noise_scale.push(if kind.is_noisy() { params.sigma } else { 0.0 });
+        if !matches!(kind, VehicleKind::Hv | VehicleKind::Av) {
+            let _ = coupled.push(slot);
+        }
+        group_size += usize::from(kind.is_partially_connected());
+    }
+    (noise_scale, coupled, group_size)
 }
 
 impl<const CAP: usize> Sim<CAP> {
@@ -76,7 +137,7 @@ impl<const CAP: usize> Sim<CAP> {
         }
         let mut placement_rng = stream_rng(seed, run_index, Stream::Placement);
         place(&mut kinds, &config.fleet, config.road, &mut placement_rng);
-        let group_size = kinds.iter().filter(|k| k.is_partially_connected()).count();
+        let (noise_scale, coupled, group_size) = derive(&kinds, &config.params);
         let mut sim = Self {
             params: config.params,
             road: config.road,
@@ -88,11 +149,14 @@ impl<const CAP: usize> Sim<CAP> {
             leader_position: n as f64 * spacing0,
             leader_speed: speed0,
             group_spacing: spacing0,
-            group_size,
             mean_spacing: spacing0,
             steps: 0,
             noise: stream_rng(seed, run_index, Stream::Noise),
             metrics: Metrics::new(n),
+            noise_scale,
+            coupled,
+            group_size,
+            scratch: Scratch::new(n),
         };
         sim.observe();
         Ok(sim)
@@ -115,50 +179,40 @@ impl<const CAP: usize> Sim<CAP> {
     ///
     /// Draws exactly one standard normal per vehicle, in slot order, whether
     /// or not the vehicle is noisy. O(N + k N_MAV) per step for any mix.
+    ///
+    /// Three passes: the draws (serial, through the generator), the desired
+    /// spacings (own spacing, overwritten for the coupled slots), then a
+    /// branch-free update over equal-length slices, which the compiler
+    /// vectorises. A noiseless slot adds `0 * xi`, which leaves `V` bit for
+    /// bit as it is (`V` is never -0), so this is exactly MODEL.md's formula.
     pub fn step(&mut self) {
         let p = self.params;
-        let depth = p.anticipation_depth;
         let ring = matches!(self.road, Road::Ring { .. });
         let n = self.position.len();
-        let spacing = &self.spacing[..];
-        let noise = &mut self.noise;
-        let (group, mean) = (self.group_spacing, self.mean_spacing);
-        let mut guard_activations = 0u64;
-        let mut stopped = 0u64;
-        let vehicles = self
-            .kinds
-            .iter()
-            .zip(spacing)
-            .zip(self.speed.iter_mut())
-            .zip(self.position.iter_mut())
-            .enumerate();
-        for (i, (((&kind, &own), v), x)) in vehicles {
-            let xi = standard_normal(noise);
-            let (desired, noisy) = match kind {
-                VehicleKind::Hv => (own, true),
-                VehicleKind::Av => (own, false),
-                VehicleKind::Mav => (anticipated_spacing(spacing, i, depth, ring), false),
-                VehicleKind::Pcv => (group, true),
-                VehicleKind::Pcav => (group, false),
-                VehicleKind::Fcv => (mean, true),
-                VehicleKind::Fcav => (mean, false),
-            };
-            let mut target = p.equilibrium_speed(desired);
-            if noisy {
-                target += p.sigma * xi;
-            }
-            let mut speed = min(max(target, 0.0), p.free_flow_speed);
-            if p.guard {
-                let bound = p.guard_speed(own);
-                if speed > bound {
-                    speed = bound;
-                    guard_activations += 1;
-                }
-            }
-            stopped += u64::from(speed == 0.0);
-            *v = speed;
-            *x += p.time_gap * speed;
+        let spacing = &self.spacing[..n];
+        let draws = &mut self.scratch.draws[..n];
+        for xi in draws.iter_mut() {
+            *xi = standard_normal(&mut self.noise);
         }
+        let desired = &mut self.scratch.desired[..n];
+        desired.copy_from_slice(spacing);
+        for &slot in &self.coupled {
+            desired[slot] = match self.kinds[slot] {
+                VehicleKind::Mav => anticipated_spacing(spacing, slot, p.anticipation_depth, ring),
+                VehicleKind::Pcv | VehicleKind::Pcav => self.group_spacing,
+                VehicleKind::Fcv | VehicleKind::Fcav => self.mean_spacing,
+                VehicleKind::Hv | VehicleKind::Av => spacing[slot],
+            };
+        }
+        let (guard_activations, stopped) = update(
+            &p,
+            desired,
+            spacing,
+            &self.noise_scale[..n],
+            draws,
+            &mut self.speed[..n],
+            &mut self.position[..n],
+        );
         if !ring {
             self.leader_position += p.time_gap * self.leader_speed;
         }
@@ -182,18 +236,22 @@ impl<const CAP: usize> Sim<CAP> {
     pub(crate) fn observe(&mut self) {
         let p = &self.params;
         let n = self.position.len();
-        let mut ahead = match self.road {
+        let ahead = match self.road {
             Road::Open { .. } => self.leader_position,
             Road::Ring { length } => self.position[n - 1] + length,
         };
+        let x = &self.position[..n];
+        let spacing = &mut self.spacing[..n];
+        spacing[0] = ahead - x[0];
+        for i in 1..n {
+            spacing[i] = x[i - 1] - x[i];
+        }
         let mut min_spacing = self.metrics.min_spacing;
         let mut overlaps = 0u64;
         let overlap_below = p.min_spacing - OVERLAP_TOLERANCE;
-        for (&x, s) in self.position.iter().zip(self.spacing.iter_mut()) {
-            *s = ahead - x;
-            ahead = x;
-            min_spacing = min(*s, min_spacing);
-            overlaps += u64::from(*s < overlap_below);
+        for &s in spacing.iter() {
+            min_spacing = min(s, min_spacing);
+            overlaps += u64::from(s < overlap_below);
         }
         // The group is fixed at placement; skip the pass when there is none.
         if self.group_size > 0 {
@@ -303,6 +361,39 @@ impl<const CAP: usize> Sim<CAP> {
     pub fn metrics(&self) -> &Metrics<CAP> {
         &self.metrics
     }
+}
+
+/// The speed and position update of every slot, from its desired spacing,
+/// own spacing, noise amplitude and draw; returns the guard activations and
+/// the slots that ended stopped. All slices have the same length.
+#[inline]
+fn update(
+    p: &Params,
+    desired: &[f64],
+    spacing: &[f64],
+    noise_scale: &[f64],
+    draws: &[f64],
+    speed: &mut [f64],
+    position: &mut [f64],
+) -> (u64, u64) {
+    let n = speed.len();
+    let (desired, spacing) = (&desired[..n], &spacing[..n]);
+    let (noise_scale, draws, position) = (&noise_scale[..n], &draws[..n], &mut position[..n]);
+    let mut guard_activations = 0u64;
+    let mut stopped = 0u64;
+    for i in 0..n {
+        let target = p.equilibrium_speed(desired[i]) + noise_scale[i] * draws[i];
+        let mut v = min(max(target, 0.0), p.free_flow_speed);
+        if p.guard {
+            let bound = p.guard_speed(spacing[i]);
+            guard_activations += u64::from(v > bound);
+            v = min(v, bound);
+        }
+        stopped += u64::from(v == 0.0);
+        speed[i] = v;
+        position[i] += p.time_gap * v;
+    }
+    (guard_activations, stopped)
 }
 
 /// Desired spacing of a MAV in slot `i`: the mean of its own spacing and

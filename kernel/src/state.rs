@@ -25,7 +25,7 @@
 use crate::config::{Config, Fleet, GroupAggregation, Params, Road, VehicleKind};
 use crate::error::StateError;
 use crate::metrics::Metrics;
-use crate::sim::Sim;
+use crate::sim::{Scratch, Sim, derive};
 use heapless::Vec;
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -248,9 +248,12 @@ impl<const CAP: usize> Sim<CAP> {
             let _ = metrics.speed_mean.push(r.f64());
             let _ = metrics.speed_m2.push(r.f64());
         }
-        let group_size = kinds.iter().filter(|k| k.is_partially_connected()).count();
+        let (noise_scale, coupled, group_size) = derive(&kinds, &params);
         Ok(Self {
+            noise_scale,
+            coupled,
             group_size,
+            scratch: Scratch::new(n),
             params,
             road,
             warmup_steps,
