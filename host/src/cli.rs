@@ -3,7 +3,7 @@
 //! [`crate::paper`]).
 //!
 //! Every command first turns its arguments into a validated
-//! [`Plan`](crate::plan::Plan) and checks its output folder, and only then
+//! [`crate::plan::Plan`] and checks its output folder, and only then
 //! simulates, so bad input never half-runs.
 
 use crate::batch::{ArmSummary, BatchOptions, BatchOutcome, reduce, run_batch};
@@ -82,7 +82,7 @@ pub enum ScenarioAction {
 pub struct ScenarioArgs {
     /// A preset name (`stopgo scenarios` lists them; `exp1`..`exp6` for short) or a TOML file.
     pub scenario: String,
-    /// Overrides a scenario field, e.g. --set mpr=0.02 --set kinds=[AV,MAV]. Repeatable.
+    /// Overrides a scenario field, e.g. `--set mpr=0.02` or `--set kinds=[AV,MAV]`. Repeatable.
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_key_value)]
     pub set: Vec<(String, String)>,
     /// Master seed (overrides the scenario's `seed`), decimal or 0x hexadecimal.

@@ -263,7 +263,7 @@ fn validate(s: &Scenario) -> Result<Plan, InputError> {
                 return Err(InputError::field("mprs", "[]", "a non-empty list of MPRs"));
             }
             for (j, m) in list.iter().enumerate() {
-                if !(m.0 >= 0.0 && m.0 <= 1.0) {
+                if !(0.0..=1.0).contains(&m.0) {
                     return Err(InputError::new(format!(
                         "mprs contains {}: allowed is 0 to 1",
                         m.0
@@ -278,7 +278,15 @@ fn validate(s: &Scenario) -> Result<Plan, InputError> {
             }
             list.iter().map(|m| m.0).collect()
         }
-        None => vec![s.mpr.map_or(0.0, |m| m.0)],
+        None => {
+            let mpr = s.mpr.map_or(0.0, |m| m.0);
+            // Checked here as well as by the kernel: an all-HV arm never
+            // passes its MPR on.
+            if !(0.0..=1.0).contains(&mpr) {
+                return Err(InputError::field("mpr", mpr, "0 to 1"));
+            }
+            vec![mpr]
+        }
     };
 
     // Placement.

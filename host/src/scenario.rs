@@ -389,7 +389,7 @@ impl Scenario {
     /// Parses TOML text; `origin` names the source in error messages.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self> {
         toml::from_str(text)
-            .map_err(|e| InputError::new(format!("{origin}: {}", e.message().trim())))
+            .map_err(|e| InputError::new(format!("{origin}: {}", describe(&e, text))))
             .with_context(|| format!("reading scenario {origin}"))
     }
 
@@ -417,7 +417,7 @@ impl Scenario {
         let text = toml::to_string(&table).context("serialising the scenario")?;
         toml::from_str(&text).map_err(|e| {
             let keys: Vec<String> = overrides.iter().map(|(k, v)| format!("{k}={v}")).collect();
-            InputError::new(format!("--set {}: {}", keys.join(" "), e.message().trim())).into()
+            InputError::new(format!("--set {}: {}", keys.join(" "), describe(&e, &text))).into()
         })
     }
 
@@ -454,6 +454,25 @@ impl Scenario {
             }
         }
         Ok(out)
+    }
+}
+
+/// A TOML error as `key = value is invalid: reason`, naming the field from
+/// the line the error points at (the parser's own message names the type or
+/// variant, not always the key).
+fn describe(error: &toml::de::Error, text: &str) -> String {
+    let message = error.message().trim();
+    let line = error.span().and_then(|span| {
+        let start = text[..span.start.min(text.len())]
+            .rfind('\n')
+            .map_or(0, |i| i + 1);
+        text[start..].lines().next()
+    });
+    match line.and_then(|l| l.split_once('=')) {
+        Some((key, value)) if !key.trim().is_empty() && !key.contains('[') => {
+            format!("{} = {} is invalid: {message}", key.trim(), value.trim())
+        }
+        _ => message.to_string(),
     }
 }
 
