@@ -2,7 +2,7 @@
 //! variable table.
 //!
 //! Nothing here is maintained by hand: [`model_description_xml`] walks
-//! [`variables`](crate::variables::variables) and the enumeration types, and
+//! [`variables()`](crate::variables::variables) and the enumeration types, and
 //! the GUID is a hash of the rest of the document, so it changes exactly when
 //! the interface does. `fmu/build.sh` writes both files through the
 //! `stopgo-fmu-description` binary; `fmi2Instantiate` checks the GUID it is

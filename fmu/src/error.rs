@@ -1,6 +1,6 @@
 //! Why an FMI call was refused.
 //!
-//! Every refused call returns `fmi2Error` and sends the [`Display`] text of
+//! Every refused call returns `fmi2Error` and sends the [`Display`](std::fmt::Display) text of
 //! one of these to the importer's logger; kernel errors keep the kernel's
 //! wording, which names the variable, the value and what is allowed.
 
