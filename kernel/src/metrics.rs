@@ -29,22 +29,32 @@ pub struct Metrics<const CAP: usize> {
 }
 
 impl<const CAP: usize> Metrics<CAP> {
-    pub(crate) fn new(vehicles: usize) -> Self {
-        let mut speed_mean = Vec::new();
-        let mut speed_m2 = Vec::new();
-        // The caller validated vehicles <= CAP, so these cannot fail.
-        let _ = speed_mean.resize(vehicles, 0.0);
-        let _ = speed_m2.resize(vehicles, 0.0);
+    pub(crate) const fn new() -> Self {
         Self {
             window_count: 0,
-            speed_mean,
-            speed_m2,
+            speed_mean: Vec::new(),
+            speed_m2: Vec::new(),
             min_spacing: f64::INFINITY,
             guard_activations: 0,
             overlaps: 0,
             stopped_vehicle_steps: 0,
             vehicle_steps: 0,
         }
+    }
+
+    /// Empties the accumulators for a run of `vehicles` vehicles, in place.
+    pub(crate) fn reset(&mut self, vehicles: usize) {
+        // The caller validated vehicles <= CAP, so these cannot fail.
+        self.speed_mean.clear();
+        let _ = self.speed_mean.resize(vehicles, 0.0);
+        self.speed_m2.clear();
+        let _ = self.speed_m2.resize(vehicles, 0.0);
+        self.window_count = 0;
+        self.min_spacing = f64::INFINITY;
+        self.guard_activations = 0;
+        self.overlaps = 0;
+        self.stopped_vehicle_steps = 0;
+        self.vehicle_steps = 0;
     }
 
     /// Adds one state's speeds to the window (Welford's update, with the

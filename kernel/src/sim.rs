@@ -70,13 +70,19 @@ pub(crate) struct Scratch<const CAP: usize> {
 }
 
 impl<const CAP: usize> Scratch<CAP> {
-    pub(crate) fn new(vehicles: usize) -> Self {
-        let mut draws = Vec::new();
-        let mut desired = Vec::new();
+    pub(crate) const fn new() -> Self {
+        Self {
+            draws: Vec::new(),
+            desired: Vec::new(),
+        }
+    }
+
+    fn reset(&mut self, vehicles: usize) {
         // vehicles <= CAP was validated, so these cannot fail.
-        let _ = draws.resize(vehicles, 0.0);
-        let _ = desired.resize(vehicles, 0.0);
-        Self { draws, desired }
+        self.draws.clear();
+        let _ = self.draws.resize(vehicles, 0.0);
+        self.desired.clear();
+        let _ = self.desired.resize(vehicles, 0.0);
     }
 }
 
@@ -92,26 +98,6 @@ impl<const CAP: usize> core::fmt::Debug for Scratch<CAP> {
     }
 }
 
-/// The fixed per-slot facts that follow from the kinds and parameters:
-/// noise amplitudes, coupled slots and the partial group's size.
-pub(crate) fn derive<const CAP: usize>(
-    kinds: &[VehicleKind],
-    params: &Params,
-) -> (Vec<f64, CAP>, Vec<usize, CAP>, usize) {
-    let mut noise_scale = Vec::new();
-    let mut coupled = Vec::new();
-    let mut group_size = 0;
-    // kinds.len() <= CAP, so the pushes cannot fail.
-    for (slot, &kind) in kinds.iter().enumerate() {
-        let _ = noise_scale.push(if kind.is_noisy() { params.sigma } else { 0.0 });
-        if !matches!(kind, VehicleKind::Hv | VehicleKind::Av) {
-            let _ = coupled.push(slot);
-        }
-        group_size += usize::from(kind.is_partially_connected());
-    }
-    (noise_scale, coupled, group_size)
-}
-
 impl<const CAP: usize> Sim<CAP> {
     /// The capacity of this kernel instance, in vehicles.
     pub const CAPACITY: usize = CAP;
@@ -121,45 +107,109 @@ impl<const CAP: usize> Sim<CAP> {
     /// initial state of MODEL.md section 5.
     pub fn new(config: &Config<'_>, seed: u64, run_index: u64) -> Result<Self, ConfigError> {
         config.validate(CAP)?;
+        let mut sim = Self::empty();
+        sim.start(config, seed, run_index);
+        Ok(sim)
+    }
+
+    /// Like [`new`](Self::new), but in place: re-initialises this simulation
+    /// as run `run_index` of `config` without building a second one, so a
+    /// Monte Carlo worker (or an FMU's `fmi2Reset`) reuses one allocation of
+    /// a large-capacity `Sim`. On error `self` is left as it was.
+    pub fn reset(
+        &mut self,
+        config: &Config<'_>,
+        seed: u64,
+        run_index: u64,
+    ) -> Result<(), ConfigError> {
+        config.validate(CAP)?;
+        self.start(config, seed, run_index);
+        Ok(())
+    }
+
+    /// A simulation of no vehicles: storage for `new`, `reset` and `decode`
+    /// to fill in place, never handed out (the step needs at least one vehicle).
+    pub(crate) fn empty() -> Self {
+        Self {
+            params: Params::default(),
+            road: Road::default(),
+            warmup_steps: 0,
+            kinds: Vec::new(),
+            position: Vec::new(),
+            speed: Vec::new(),
+            spacing: Vec::new(),
+            leader_position: 0.0,
+            leader_speed: 0.0,
+            group_spacing: 0.0,
+            mean_spacing: 0.0,
+            steps: 0,
+            noise: stream_rng(0, 0, Stream::Noise),
+            metrics: Metrics::new(),
+            noise_scale: Vec::new(),
+            coupled: Vec::new(),
+            group_size: 0,
+            scratch: Scratch::new(),
+        }
+    }
+
+    /// Fills `self` with the initial state of a validated configuration.
+    fn start(&mut self, config: &Config<'_>, seed: u64, run_index: u64) {
         let n = config.vehicles;
         let spacing0 = config.initial_spacing();
-        let speed0 = config.params.equilibrium_speed(spacing0).max(0.0);
-        let mut kinds = Vec::new();
-        let mut position = Vec::new();
-        let mut speed = Vec::new();
-        let mut spacing = Vec::new();
+        let speed0 = max(config.params.equilibrium_speed(spacing0), 0.0);
+        self.params = config.params;
+        self.road = config.road;
+        self.warmup_steps = config.warmup_steps;
         // validate() checked n <= CAP, so none of these resizes can fail.
-        let _ = kinds.resize(n, VehicleKind::Hv);
-        let _ = speed.resize(n, speed0);
-        let _ = spacing.resize(n, spacing0);
+        self.kinds.clear();
+        let _ = self.kinds.resize(n, VehicleKind::Hv);
+        self.speed.clear();
+        let _ = self.speed.resize(n, speed0);
+        self.spacing.clear();
+        let _ = self.spacing.resize(n, spacing0);
+        self.position.clear();
         for i in 0..n {
-            let _ = position.push((n - 1 - i) as f64 * spacing0);
+            let _ = self.position.push((n - 1 - i) as f64 * spacing0);
         }
         let mut placement_rng = stream_rng(seed, run_index, Stream::Placement);
-        place(&mut kinds, &config.fleet, config.road, &mut placement_rng);
-        let (noise_scale, coupled, group_size) = derive(&kinds, &config.params);
-        let mut sim = Self {
-            params: config.params,
-            road: config.road,
-            warmup_steps: config.warmup_steps,
-            kinds,
-            position,
-            speed,
-            spacing,
-            leader_position: n as f64 * spacing0,
-            leader_speed: speed0,
-            group_spacing: spacing0,
-            mean_spacing: spacing0,
-            steps: 0,
-            noise: stream_rng(seed, run_index, Stream::Noise),
-            metrics: Metrics::new(n),
-            noise_scale,
-            coupled,
-            group_size,
-            scratch: Scratch::new(n),
-        };
-        sim.observe();
-        Ok(sim)
+        place(
+            &mut self.kinds,
+            &config.fleet,
+            config.road,
+            &mut placement_rng,
+        );
+        self.leader_position = n as f64 * spacing0;
+        self.leader_speed = speed0;
+        self.group_spacing = spacing0;
+        self.mean_spacing = spacing0;
+        self.steps = 0;
+        self.noise = stream_rng(seed, run_index, Stream::Noise);
+        self.metrics.reset(n);
+        self.derive();
+        self.observe();
+    }
+
+    /// Recomputes the fixed per-slot facts that follow from the kinds and
+    /// parameters: noise amplitudes, coupled slots, the partial group's size,
+    /// and the scratch space.
+    pub(crate) fn derive(&mut self) {
+        self.noise_scale.clear();
+        self.coupled.clear();
+        self.group_size = 0;
+        // kinds.len() <= CAP, so the pushes cannot fail.
+        for (slot, &kind) in self.kinds.iter().enumerate() {
+            let scale = if kind.is_noisy() {
+                self.params.sigma
+            } else {
+                0.0
+            };
+            let _ = self.noise_scale.push(scale);
+            if !matches!(kind, VehicleKind::Hv | VehicleKind::Av) {
+                let _ = self.coupled.push(slot);
+            }
+            self.group_size += usize::from(kind.is_partially_connected());
+        }
+        self.scratch.reset(self.kinds.len());
     }
 
     /// Sets the open-road leader's speed for the following steps.

@@ -24,9 +24,7 @@
 
 use crate::config::{Config, Fleet, GroupAggregation, Params, Road, VehicleKind};
 use crate::error::StateError;
-use crate::metrics::Metrics;
-use crate::sim::{Scratch, Sim, derive};
-use heapless::Vec;
+use crate::sim::Sim;
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -220,54 +218,35 @@ impl<const CAP: usize> Sim<CAP> {
             warmup_steps: 0,
         };
         config.validate(CAP).map_err(|_| corrupt("parameters"))?;
-        let warmup_steps = r.u64();
-        let steps = r.u64();
-        let leader_position = r.f64();
-        let leader_speed = r.f64();
-        let group_spacing = r.f64();
-        let mean_spacing = r.f64();
-        let noise = Xoshiro256PlusPlus::from_seed(r.take::<32>());
-        let mut metrics = Metrics::new(0);
-        metrics.window_count = r.u64();
-        metrics.min_spacing = r.f64();
-        metrics.guard_activations = r.u64();
-        metrics.overlaps = r.u64();
-        metrics.stopped_vehicle_steps = r.u64();
-        metrics.vehicle_steps = r.u64();
-        let mut kinds = Vec::new();
-        let mut position = Vec::new();
-        let mut speed = Vec::new();
-        let mut spacing = Vec::new();
+        // Fill a fresh simulation in place: no second copy of a large one.
+        let mut sim = Self::empty();
+        sim.params = params;
+        sim.road = road;
+        sim.warmup_steps = r.u64();
+        sim.steps = r.u64();
+        sim.leader_position = r.f64();
+        sim.leader_speed = r.f64();
+        sim.group_spacing = r.f64();
+        sim.mean_spacing = r.f64();
+        sim.noise = Xoshiro256PlusPlus::from_seed(r.take::<32>());
+        let m = &mut sim.metrics;
+        m.window_count = r.u64();
+        m.min_spacing = r.f64();
+        m.guard_activations = r.u64();
+        m.overlaps = r.u64();
+        m.stopped_vehicle_steps = r.u64();
+        m.vehicle_steps = r.u64();
         for _ in 0..n {
             let kind = VehicleKind::from_code(r.u8()).ok_or(corrupt("vehicle kind"))?;
             // n <= CAP was checked above, so the pushes cannot fail.
-            let _ = kinds.push(kind);
-            let _ = position.push(r.f64());
-            let _ = speed.push(r.f64());
-            let _ = spacing.push(r.f64());
-            let _ = metrics.speed_mean.push(r.f64());
-            let _ = metrics.speed_m2.push(r.f64());
+            let _ = sim.kinds.push(kind);
+            let _ = sim.position.push(r.f64());
+            let _ = sim.speed.push(r.f64());
+            let _ = sim.spacing.push(r.f64());
+            let _ = sim.metrics.speed_mean.push(r.f64());
+            let _ = sim.metrics.speed_m2.push(r.f64());
         }
-        let (noise_scale, coupled, group_size) = derive(&kinds, &params);
-        Ok(Self {
-            noise_scale,
-            coupled,
-            group_size,
-            scratch: Scratch::new(n),
-            params,
-            road,
-            warmup_steps,
-            kinds,
-            position,
-            speed,
-            spacing,
-            leader_position,
-            leader_speed,
-            group_spacing,
-            mean_spacing,
-            steps,
-            noise,
-            metrics,
-        })
+        sim.derive();
+        Ok(sim)
     }
 }

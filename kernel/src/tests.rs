@@ -588,3 +588,27 @@ fn xoshiro256plusplus_matches_the_reference() {
         assert_eq!(rng.next_u64(), reference.next());
     }
 }
+
+#[test]
+fn reset_equals_new_and_leaves_self_alone_on_error() {
+    let mut a = Config::ring(900.0, 30);
+    a.fleet.kind = VehicleKind::Pcv;
+    a.fleet.mpr = 0.3;
+    let mut b = Config::open_road(20);
+    b.fleet.kind = VehicleKind::Mav;
+    b.fleet.mpr = 0.2;
+    let mut sim = S::new(&a, 4, 1).unwrap();
+    sim.run(40);
+    sim.reset(&b, 8, 2).unwrap();
+    let fresh = S::new(&b, 8, 2).unwrap();
+    assert_eq!(sim, fresh);
+    sim.run(60);
+    let mut fresh = fresh;
+    fresh.run(60);
+    assert_eq!(sim, fresh);
+    let before = sim.clone();
+    let mut bad = b;
+    bad.params.sigma = -1.0;
+    assert!(sim.reset(&bad, 8, 2).is_err());
+    assert_eq!(sim, before);
+}
