@@ -278,6 +278,8 @@ impl Parameters {
                 value: depth.to_string(),
                 allowed: format!("1 to {}", stopgo_kernel::MAX_ANTICIPATION_DEPTH),
             })?;
+        // `set` admits only the items of each enumeration, so the fallback
+        // arms below are never taken.
         let road = match self.integer(Param::Road) {
             0 => Road::Open {
                 initial_spacing: self.real(Param::InitialSpacing),

@@ -6,6 +6,7 @@ Run with `python -m pytest tests/python` after `bash fmu/build.sh` (the
 """
 
 import csv
+import os
 import pathlib
 import re
 import subprocess
@@ -78,8 +79,8 @@ def test_model_description_declares_the_interface(model_description):
               "stopped_now", "guard_activations", "overlaps", "steps",
               "speed[400]", "position[0]", "spacing[400]", "speed_std[7]"]:
         assert by_name[o].causality == "output", o
-    assert {c.name if hasattr(c, "name") else c for c in md.logCategories} == {
-        "logStatusError", "logStatusWarning", "logCalls"}
+    assert [c.name for c in md.logCategories] == [
+        "logStatusError", "logStatusWarning", "logCalls"]
 
 
 # ---- simulation ----------------------------------------------------------
@@ -375,7 +376,6 @@ def test_time_is_start_plus_steps_times_tau(slave):
 
 def stopgo_binary():
     """Builds the CLI (cargo build -p stopgo-host) and returns its path."""
-    import os
     target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
     done = subprocess.run(["cargo", "build", "-q", "-p", "stopgo-host"], cwd=ROOT,
                           capture_output=True, text=True)
