@@ -29,6 +29,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+/// Stack size of each worker thread, bytes.
+pub const WORKER_STACK: usize = 16 << 20;
+
 /// How to run a batch.
 #[derive(Clone, Copy, Debug)]
 pub struct BatchOptions<'a> {
@@ -158,6 +161,9 @@ pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
 
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.max(1))
+        // Work stealing nests jobs on a worker's stack; leave room for the
+        // kernel's by-value `Sim` at every level.
+        .stack_size(WORKER_STACK)
         .build()
         .context("starting the worker threads")?;
     let stop = AtomicBool::new(false);

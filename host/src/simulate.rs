@@ -37,6 +37,11 @@ impl RunResult {
 
 /// Runs `run` of `arm`, calling `observe` on the initial state and after
 /// every step.
+///
+/// Never inlined: the kernel returns its `Sim` (about 80 kB at the host's
+/// capacity) by value, and inlined into rayon's recursive splitting that
+/// temporary would sit in every level's stack frame.
+#[inline(never)]
 pub fn simulate<F: FnMut(&HostSim)>(
     plan: &Plan,
     arm: usize,
