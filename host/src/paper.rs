@@ -138,7 +138,8 @@ pub fn summary_markdown(rows: &[SummaryRow], header: &str) -> String {
         };
         let reduction = r
             .reduction_pct
-            .map_or("".to_string(), |p| format!("{p:.1} %"));
+            // `+ 0.0` turns a -0.0 into 0.0, so an exact tie never reads "-0.0 %".
+            .map_or(String::new(), |p| format!("{:.1} %", round1(p) + 0.0));
         let _ = writeln!(
             out,
             "| {} | {} % | {} | {} | {} | {:.4} | {ci} | {reduction} |",
@@ -151,6 +152,11 @@ pub fn summary_markdown(rows: &[SummaryRow], header: &str) -> String {
         );
     }
     out
+}
+
+/// Rounds to one decimal, as printed (so that -0.04 prints as 0.0, not -0.0).
+fn round1(v: f64) -> f64 {
+    (v * 10.0).round() / 10.0
 }
 
 fn load(name: &str, max_runs: Option<u64>) -> Result<Plan> {
