@@ -227,7 +227,7 @@ pub fn documentation_html() -> String {
          <h2>Stepping</h2>\n<ul>\
          <li>The internal step is the time gap <code>time_gap</code> (default {tau} s); the model \
          is not sub-stepped. Every communication step must be a whole multiple of it (relative \
-         tolerance {tol}), otherwise <code>fmi2DoStep</code> returns fmi2Error. Time is \
+         tolerance {tol:e}), otherwise <code>fmi2DoStep</code> returns fmi2Error. Time is \
          <code>start + steps * time_gap</code>.</li>\
          <li>The input <code>leader_speed</code> (open road only; ignored on the ring) is held \
          over each communication step. If it is never set, the leader drives at \

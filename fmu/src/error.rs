@@ -143,7 +143,7 @@ impl fmt::Display for FmuError {
             Self::StepSize { step, tau } => write!(
                 f,
                 "communicationStepSize = {step} is invalid: allowed are whole multiples of \
-                 time_gap = {tau} (relative tolerance {})",
+                 time_gap = {tau} (relative tolerance {:e})",
                 crate::instance::STEP_TOLERANCE
             ),
             Self::BeyondStopTime { end, stop } => write!(

@@ -829,6 +829,48 @@ mod tests {
     }
 
     #[test]
+    fn steps_stop_at_the_stop_time() {
+        let mut inst = Instance::new();
+        inst.setup_experiment(10.0, Some(14.5)).unwrap();
+        inst.enter_initialization_mode().unwrap();
+        inst.exit_initialization_mode().unwrap();
+        inst.do_step(10.0, 4.5).unwrap();
+        assert_eq!(inst.time(), 14.5);
+        let e = inst.do_step(14.5, 1.5).unwrap_err();
+        assert!(matches!(e, FmuError::BeyondStopTime { .. }), "{e}");
+        assert!(Instance::new().setup_experiment(f64::NAN, None).is_err());
+        assert!(Instance::new().setup_experiment(5.0, Some(4.0)).is_err());
+    }
+
+    #[test]
+    fn the_leader_input_drives_the_open_road_and_is_ignored_on_the_ring() {
+        let leader = variables::LEADER_SPEED_VR;
+        let mut open = initialized(&[(Param::Vehicles, Value::Integer(5))]);
+        open.set(leader, Value::Real(3.0)).unwrap();
+        open.do_step(0.0, 1.5).unwrap();
+        assert_eq!(open.sim().unwrap().leader_speed(), 3.0);
+        assert_eq!(
+            open.get(vehicle_vr(VehicleQuantity::Speed, 0), AccessType::Real)
+                .unwrap(),
+            Value::Real(3.0)
+        );
+        assert!(open.set(leader, Value::Real(f64::NAN)).is_err());
+
+        let mut ring = initialized(&[(Param::Road, Value::Integer(1))]);
+        let before = ring.sim().unwrap().clone();
+        ring.set(leader, Value::Real(3.0)).unwrap();
+        assert_eq!(ring.sim().unwrap(), &before);
+    }
+
+    #[test]
+    fn reset_restores_the_start_values() {
+        let mut inst = initialized(&[(Param::Sigma, Value::Real(0.5))]);
+        inst.do_step(0.0, 3.0).unwrap();
+        inst.reset().unwrap();
+        assert_eq!(inst, Instance::new());
+    }
+
+    #[test]
     fn invalid_parameters_name_the_variable() {
         let cases: [(Param, Value, &str); 8] = [
             (Param::Vehicles, Value::Integer(401), "vehicles = 401"),

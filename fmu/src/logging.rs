@@ -13,21 +13,18 @@ use crate::error::FmuError;
 pub enum Category {
     /// Why a call returned fmi2Error or fmi2Fatal.
     StatusError,
-    /// Calls that succeeded with a warning.
-    StatusWarning,
-    /// Every FMI call with its main arguments (debug tracing).
+    /// Every FMI call that succeeded (debug tracing).
     Calls,
 }
 
 impl Category {
     /// Every category, in `LogCategories` order.
-    pub const ALL: [Self; 3] = [Self::StatusError, Self::StatusWarning, Self::Calls];
+    pub const ALL: [Self; 2] = [Self::StatusError, Self::Calls];
 
     /// The category's name in `modelDescription.xml`.
     pub const fn name(self) -> &'static str {
         match self {
             Self::StatusError => "logStatusError",
-            Self::StatusWarning => "logStatusWarning",
             Self::Calls => "logCalls",
         }
     }
@@ -36,8 +33,7 @@ impl Category {
     pub const fn description(self) -> &'static str {
         match self {
             Self::StatusError => "why a call returned fmi2Error or fmi2Fatal (always reported)",
-            Self::StatusWarning => "calls that returned fmi2Warning",
-            Self::Calls => "every FMI function call and its main arguments",
+            Self::Calls => "every FMI function call that succeeded",
         }
     }
 
@@ -63,7 +59,7 @@ impl LogSettings {
     pub const fn new(on: bool) -> Self {
         Self {
             on,
-            categories: 0b111,
+            categories: 0b11,
         }
     }
 
@@ -113,11 +109,10 @@ mod tests {
         let mut s = LogSettings::new(false);
         s.set(true, &["logCalls"]).unwrap();
         assert!(s.enabled(Category::Calls));
-        assert!(!s.enabled(Category::StatusWarning));
         s.set(false, &["logCalls"]).unwrap();
         assert!(!s.enabled(Category::Calls));
         s.set(true, &[]).unwrap();
-        assert!(s.enabled(Category::StatusWarning) && s.enabled(Category::Calls));
+        assert!(s.enabled(Category::Calls));
         s.set(false, &[]).unwrap();
         assert!(!s.enabled(Category::Calls));
         let e = s.set(true, &["logNothing"]).unwrap_err();

@@ -80,7 +80,7 @@ def test_model_description_declares_the_interface(model_description):
               "speed[400]", "position[0]", "spacing[400]", "speed_std[7]"]:
         assert by_name[o].causality == "output", o
     assert [c.name for c in md.logCategories] == [
-        "logStatusError", "logStatusWarning", "logCalls"]
+        "logStatusError", "logCalls"]
 
 
 # ---- simulation ----------------------------------------------------------
