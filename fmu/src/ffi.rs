@@ -52,7 +52,9 @@ struct Component {
 }
 
 impl Component {
-    fn log(&self, status: fmi2Status, category: Category, message: &str) {
+    /// Logs `message` if `category` is enabled; the text is only formatted
+    /// then, so a disabled category costs no allocation on the hot path.
+    fn log(&self, status: fmi2Status, category: Category, message: std::fmt::Arguments<'_>) {
         if self.log.enabled(category) {
             log_to(
                 self.logger,
@@ -60,7 +62,7 @@ impl Component {
                 &self.name,
                 status,
                 category,
-                message,
+                &message.to_string(),
             );
         }
     }
@@ -149,12 +151,16 @@ unsafe fn call(
     }));
     match outcome {
         Ok(Ok(())) => {
-            component.log(OK, Category::Calls, &format!("{function}: ok"));
+            component.log(OK, Category::Calls, format_args!("{function}: ok"));
             OK
         }
         Ok(Err(e)) => {
             component.instance.fail();
-            component.log(ERROR, Category::StatusError, &format!("{function}: {e}"));
+            component.log(
+                ERROR,
+                Category::StatusError,
+                format_args!("{function}: {e}"),
+            );
             ERROR
         }
         Err(_) => {
@@ -162,7 +168,7 @@ unsafe fn call(
             component.log(
                 FATAL,
                 Category::StatusError,
-                &format!("{function}: internal error (panic caught); only fmi2FreeInstance is allowed now"),
+                format_args!("{function}: internal error (panic caught); only fmi2FreeInstance is allowed now"),
             );
             FATAL
         }
@@ -337,7 +343,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
             strings: Vec::new(),
             states: Vec::new(),
         });
-        component.log(OK, Category::Calls, "fmi2Instantiate: ok");
+        component.log(OK, Category::Calls, format_args!("fmi2Instantiate: ok"));
         Box::into_raw(component).cast()
     });
     made.unwrap_or(null_mut())
@@ -352,7 +358,7 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
         // SAFETY: `c` came from fmi2Instantiate and is freed exactly once
         // here; the standard forbids any use of it afterwards.
         let component = unsafe { Box::from_raw(c.cast::<Component>()) };
-        component.log(OK, Category::Calls, "fmi2FreeInstance: ok");
+        component.log(OK, Category::Calls, format_args!("fmi2FreeInstance: ok"));
         for &state in &component.states {
             // SAFETY: every pointer in `states` came from Box::into_raw and
             // was not freed (fmi2FreeFMUstate removes what it frees).
