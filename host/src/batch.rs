@@ -3,9 +3,9 @@
 //!
 //! Jobs go to a rayon pool of `--threads` workers; each job builds its own
 //! kernel `Sim` from (seed, run index), so what a run computes does not
-//! depend on which thread ran it or when. Finished runs travel over a channel
-//! to the calling thread, which appends them to the [`checkpoint`] file,
-//! advances the progress bar and files them by (arm, run). Reduction happens
+//! depend on which thread ran it or when. The worker that finishes a run
+//! appends it to the [`checkpoint`] file, advances the progress bar and files
+//! it by (arm, run), under one short lock. Reduction happens
 //! afterwards, in run-index order ([`reduce`]), so the outputs are
 //! bit-identical for any thread count and any completion order, and a
 //! resumed batch is bit-identical to an uninterrupted one.
@@ -26,7 +26,7 @@ use rayon::prelude::*;
 use std::io::IsTerminal;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc;
+use std::sync::{Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 /// Stack size of each worker thread, bytes.
@@ -63,6 +63,13 @@ impl Default for BatchOptions<'_> {
             label: "",
         }
     }
+}
+
+/// Where finished runs are filed while a batch runs.
+struct Collector {
+    slots: Vec<Option<RunResult>>,
+    checkpoint: Option<Checkpoint>,
+    failure: Option<anyhow::Error>,
 }
 
 /// A finished batch.
@@ -117,7 +124,7 @@ pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
     let total = arms * plan.runs as usize;
     let mut slots: Vec<Option<RunResult>> = vec![None; total];
     let mut resumed = 0;
-    let mut checkpoint = match opts.checkpoint {
+    let checkpoint = match opts.checkpoint {
         None => None,
         Some(path) => {
             let header = checkpoint_header(plan)?;
@@ -170,38 +177,45 @@ pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
     let stopping = || {
         stop.load(Ordering::Relaxed) || opts.interrupt.is_some_and(|f| f.load(Ordering::Relaxed))
     };
-    let (tx, rx) = mpsc::channel::<(usize, Result<RunResult>)>();
-    let mut failure: Option<anyhow::Error> = None;
-    std::thread::scope(|scope| {
-        let pending = &pending;
-        let stopping = &stopping;
-        scope.spawn(move || {
-            pool.install(|| {
-                pending.par_iter().for_each_with(tx, |tx, &job| {
-                    if stopping() {
-                        return;
-                    }
-                    let result = simulate(plan, job % arms, (job / arms) as u64, |_| {});
-                    let _ = tx.send((job, result));
-                });
-            });
-        });
-        for (job, result) in rx {
-            let step = result.and_then(|r| {
-                if let Some(ck) = checkpoint.as_mut() {
-                    ck.append((job % arms) as u32, (job / arms) as u64, &r)?;
+    // Workers file their own results under one lock: a run takes
+    // milliseconds and filing it microseconds, so the lock is never
+    // contended, and no collector thread has to be woken per run.
+    let collector = Mutex::new(Collector {
+        slots,
+        checkpoint,
+        failure: None,
+    });
+    pool.install(|| {
+        pending.par_iter().for_each(|&job| {
+            if stopping() {
+                return;
+            }
+            let (arm, run) = (job % arms, (job / arms) as u64);
+            let result = simulate(plan, arm, run, |_| {});
+            let mut guard = collector.lock().unwrap_or_else(PoisonError::into_inner);
+            let c = &mut *guard;
+            let filed = result.and_then(|r| {
+                if let Some(ck) = c.checkpoint.as_mut() {
+                    ck.append(arm as u32, run, &r)?;
                 }
-                slots[job] = Some(r);
+                c.slots[job] = Some(r);
                 Ok(())
             });
-            if let Err(e) = step {
+            if let Err(e) = filed {
                 stop.store(true, Ordering::Relaxed);
-                failure.get_or_insert(e);
+                c.failure.get_or_insert(e);
             }
             bar.inc(1);
-        }
+        });
     });
     bar.finish_and_clear();
+    let Collector {
+        slots,
+        mut checkpoint,
+        failure,
+    } = collector
+        .into_inner()
+        .unwrap_or_else(PoisonError::into_inner);
     if let Some(ck) = checkpoint.as_mut() {
         ck.sync()?;
     }
