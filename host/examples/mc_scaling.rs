@@ -24,6 +24,9 @@ const WORKLOADS: [(&str, &str); 2] = [
     ),
 ];
 
+/// One timed configuration: runs the whole workload once.
+type Workload<'a> = Box<dyn Fn() -> f64 + 'a>;
+
 fn kernel(plan: &Plan, spread: bool) -> f64 {
     let config = plan.config(0);
     let mut acc = 0.0;
@@ -57,7 +60,7 @@ fn main() -> anyhow::Result<()> {
     for (name, text) in WORKLOADS {
         let plan = Plan::new(&Scenario::from_toml(text, name)?)?;
         let work = plan.vehicle_steps() as f64;
-        let mut configs: Vec<(&str, Box<dyn Fn() -> f64>)> = vec![
+        let mut configs: Vec<(&str, Workload<'_>)> = vec![
             ("kernel Sim::step", Box::new(|| kernel(&plan, false))),
             ("host, 1 thread", Box::new(|| host(&plan, 1))),
             ("host, 2 threads", Box::new(|| host(&plan, 2))),
