@@ -7,7 +7,8 @@
 //! leaves a half-written result. Tables are plain comma-separated values
 //! with a header row and no quoting needed: pandas' `read_csv` and polars'
 //! `read_csv` load them as they are. Floats use Rust's shortest
-//! round-trip formatting (`{}`), so they parse back to the same `f64` bits;
+//! round-trip formatting (see [`float`]), so they parse back to the same
+//! `f64` bits;
 //! an undefined value (the standard error of a single run) is an empty
 //! field, which both libraries read as missing.
 
@@ -23,11 +24,17 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// A float as a CSV field: shortest round-trip text, empty for NaN.
+///
+/// Rust's `{:?}` form: the same shortest digits as `{}`, so the text parses
+/// back to the same bits, but always with a decimal point or an exponent
+/// (`2200.0`, `1e-7`). With `{}`, a column that starts with whole numbers
+/// (`0`, `2200`) is inferred as integers by polars and then fails at the
+/// first `1.5`.
 pub fn float(v: f64) -> String {
     if v.is_nan() {
         String::new()
     } else {
-        format!("{v}")
+        format!("{v:?}")
     }
 }
 
@@ -40,7 +47,7 @@ pub fn trajectories_csv(traj: &Trajectory) -> Vec<u8> {
         for v in &traj.vehicles {
             let _ = writeln!(
                 out,
-                "{time},{},{},{},{}",
+                "{time:?},{},{},{:?},{:?}",
                 v.index,
                 v.kind_name(),
                 v.position[t],
@@ -53,7 +60,7 @@ pub fn trajectories_csv(traj: &Trajectory) -> Vec<u8> {
 
 fn arm_columns(plan: &Plan, arm: usize) -> String {
     let a = plan.arms[arm];
-    format!("{},{},{}", a.kind.name(), a.mpr, a.intelligent)
+    format!("{},{},{}", a.kind.name(), float(a.mpr), a.intelligent)
 }
 
 fn estimate_columns(e: &Estimate) -> String {
@@ -85,7 +92,7 @@ pub fn curves_csv(plan: &Plan, summaries: &[ArmSummary]) -> Vec<u8> {
         for (p, e) in s.curve.iter().enumerate() {
             if ring {
                 let time = p as f64 * plan.params.time_gap;
-                let _ = writeln!(out, "{head},{p},{time},{}", estimate_columns(e));
+                let _ = writeln!(out, "{head},{p},{time:?},{}", estimate_columns(e));
             } else {
                 let _ = writeln!(out, "{head},{},{}", p + 1, estimate_columns(e));
             }

@@ -97,7 +97,7 @@ pub fn summary_csv(rows: &[SummaryRow]) -> Vec<u8> {
             r.scenario,
             r.road,
             r.kind,
-            r.mpr,
+            float(r.mpr),
             r.intelligent,
             r.placement,
             r.metric,

@@ -3,7 +3,9 @@
 
 mod common;
 
-use common::{STOPGO, assert_figure, assert_same_results, csv, ok, scenario, stopgo};
+use common::{
+    STOPGO, assert_figure, assert_float_column, assert_same_results, csv, ok, scenario, stopgo,
+};
 use std::path::Path;
 use stopgo_host::plan::{HostSim, Plan};
 use stopgo_host::scenario::Scenario;
@@ -146,6 +148,9 @@ fn run_writes_kernel_trajectories_bit_exactly() {
         }
     }
     assert!(saw_mav);
+    for column in [0, 3, 4] {
+        assert_float_column(&rows, column);
+    }
     assert_figure(&out, "space_time");
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metadata.json")).unwrap()).unwrap();
@@ -291,6 +296,12 @@ fn mc_writes_curves_runs_plots_and_metadata() {
         ]
     );
     assert_eq!(runs.len(), 3 * 6);
+    for column in [1, 4, 7, 8] {
+        assert_float_column(&runs, column);
+    }
+    for column in [1, 4, 5, 6, 7] {
+        assert_float_column(&rows, column);
+    }
     assert_figure(&out, "curves");
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metadata.json")).unwrap()).unwrap();
@@ -487,9 +498,12 @@ fn paper_writes_every_figure_and_the_summary() {
     let baseline: Vec<&Vec<String>> = rows.iter().filter(|r| r[3] == "HV").collect();
     assert_eq!(baseline.len(), 6);
     assert!(
-        baseline.iter().all(|r| r[13] == "0"),
+        baseline.iter().all(|r| r[13] == "0.0"),
         "all-HV reduces nothing against itself"
     );
+    for column in [4, 8, 9, 10, 11, 13] {
+        assert_float_column(&rows, column);
+    }
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(
         md.contains("## Experiment 6") && md.contains("capped at 2"),

@@ -47,10 +47,10 @@ fn trajectories_snapshot() {
     assert_eq!(
         got,
         "time,vehicle,kind,position,speed\n\
-         0,0,leader,44,9.666666666666666\n\
-         0,1,MAV,22,0.0000001\n\
+         0.0,0,leader,44.0,9.666666666666666\n\
+         0.0,1,MAV,22.0,1e-7\n\
          1.5,0,leader,58.5,9.666666666666666\n\
-         1.5,1,MAV,0.30000000000000004,0\n"
+         1.5,1,MAV,0.30000000000000004,0.0\n"
     );
 }
 
@@ -72,10 +72,10 @@ fn curves_and_runs_snapshot_open_road() {
     assert_eq!(
         String::from_utf8(curves_csv(&p, &summaries)).unwrap(),
         "kind,mpr,intelligent,vehicle,mean,std_error,ci95_low,ci95_high,runs\n\
-         HV,0,0,1,0.25,0.125,0,0.5,2\n\
-         HV,0,0,2,0.5,0.0625,0.375,0.625,2\n\
+         HV,0.0,0,1,0.25,0.125,0.0,0.5,2\n\
+         HV,0.0,0,2,0.5,0.0625,0.375,0.625,2\n\
          FCAV,0.5,1,1,0.75,0.5,-0.25,1.75,2\n\
-         FCAV,0.5,1,2,1,,,,2\n"
+         FCAV,0.5,1,2,1.0,,,,2\n"
     );
     let run = |h: f64| RunResult {
         min_spacing: 17.25,
@@ -88,8 +88,8 @@ fn curves_and_runs_snapshot_open_road() {
     assert_eq!(
         String::from_utf8(runs_csv(&p, &results, 0)).unwrap(),
         "kind,mpr,intelligent,run,min_spacing,guard_activations,overlaps,stopped_fraction,last_vehicle_speed_std\n\
-         HV,0,0,0,17.25,3,0,0.125,1.5\n\
-         HV,0,0,1,17.25,3,0,0.125,2.5\n\
+         HV,0.0,0,0,17.25,3,0,0.125,1.5\n\
+         HV,0.0,0,1,17.25,3,0,0.125,2.5\n\
          FCAV,0.5,1,0,17.25,3,0,0.125,0.75\n\
          FCAV,0.5,1,1,17.25,3,0,0.125,\n"
     );
@@ -105,8 +105,8 @@ fn curves_snapshot_ring_and_run_offset() {
     assert_eq!(
         String::from_utf8(curves_csv(&p, &summaries)).unwrap(),
         "kind,mpr,intelligent,step,time,mean,std_error,ci95_low,ci95_high,runs\n\
-         HV,0,0,0,0,0,,,,1\n\
-         HV,0,0,1,1.5,0.2,,,,1\n"
+         HV,0.0,0,0,0.0,0.0,,,,1\n\
+         HV,0.0,0,1,1.5,0.2,,,,1\n"
     );
     let results = vec![vec![RunResult {
         min_spacing: 25.0,
@@ -118,7 +118,7 @@ fn curves_snapshot_ring_and_run_offset() {
     assert_eq!(
         String::from_utf8(runs_csv(&p, &results, 7)).unwrap(),
         "kind,mpr,intelligent,run,min_spacing,guard_activations,overlaps,stopped_fraction,final_speed_spread\n\
-         HV,0,0,7,25,0,2,0,0.2\n"
+         HV,0.0,0,7,25.0,0,2,0.0,0.2\n"
     );
 }
 
@@ -131,8 +131,8 @@ fn summary_snapshot() {
     assert_eq!(
         String::from_utf8(summary_csv(&rows)).unwrap(),
         "experiment,scenario,road,kind,mpr,intelligent,placement,metric,mean,std_error,ci95_low,ci95_high,runs,reduction_vs_all_hv_pct\n\
-         3,demo,open,HV,0,0,random,last_vehicle_speed_std,4,0.5,3,5,4,0\n\
-         3,demo,open,MAV,0.2,2,random,last_vehicle_speed_std,3,0.25,2.5,3.5,4,25\n"
+         3,demo,open,HV,0.0,0,random,last_vehicle_speed_std,4.0,0.5,3.0,5.0,4,0.0\n\
+         3,demo,open,MAV,0.2,2,random,last_vehicle_speed_std,3.0,0.25,2.5,3.5,4,25.0\n"
     );
     assert_eq!(
         summary_markdown(&rows, "# t\n"),

@@ -126,3 +126,19 @@ pub fn assert_figure(dir: &Path, stem: &str) {
         Some(stopgo_host::plot::HEIGHT.to_string().as_str())
     );
 }
+
+/// Asserts that every non-empty field of `column` is written as a float
+/// (with a decimal point or an exponent), so that pandas and polars infer
+/// the whole column as floats however many leading values are whole.
+pub fn assert_float_column(rows: &[Vec<String>], column: usize) {
+    for row in rows {
+        let field = &row[column];
+        if field.is_empty() {
+            continue;
+        }
+        assert!(
+            field.parse::<f64>().is_ok() && field.contains(['.', 'e', 'i', 'N']),
+            "column {column}: `{field}` is not written as a float in {row:?}"
+        );
+    }
+}
