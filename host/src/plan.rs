@@ -23,6 +23,8 @@ pub type HostSim = stopgo_kernel::Sim<CAPACITY>;
 pub const MAX_RUNS: u64 = 1_000_000;
 /// Most steps of one run (`horizon / time_gap`).
 pub const MAX_STEPS: u64 = 10_000_000;
+/// Largest memory, in bytes, that a batch's per-run curves may take.
+pub const MAX_BATCH_BYTES: u64 = 4 << 30;
 /// Relative tolerance of "a whole multiple of `time_gap`".
 pub const STEP_TOLERANCE: f64 = 1e-9;
 
@@ -432,6 +434,26 @@ fn validate(s: &Scenario) -> Result<Plan, InputError> {
         ));
     }
     plan.runs = s.runs as u64;
+    // A batch keeps every run's curve until it reduces them in run order.
+    let curve_len = if plan.is_ring() {
+        plan.steps + 1
+    } else {
+        vehicles as u64
+    };
+    let per_run = curve_len * 8 * plan.arms.len() as u64;
+    let max_runs = (MAX_BATCH_BYTES / per_run).max(1);
+    if plan.runs > max_runs {
+        return Err(InputError::field(
+            "runs",
+            plan.runs,
+            format_args!(
+                "at most {max_runs} for this scenario: a batch keeps each run's {curve_len}-point \
+                 curve for {} kind(s) and MPR(s) in memory, at most {} GiB",
+                plan.arms.len(),
+                MAX_BATCH_BYTES >> 30
+            ),
+        ));
+    }
     if let Some(Real(v)) = s.leader_speed {
         if plan.is_ring() {
             return Err(InputError::new(format!(

@@ -102,6 +102,11 @@ const CASES: &[(&str, &[&str], &str)] = &[
         &[],
         "runs = 0 is invalid: allowed is 1 to 1000000",
     ),
+    (
+        "road = \"ring\"\nring_length = 6000\nvehicles = 200\nhorizon = 36000\nruns = 100000",
+        &[],
+        "runs = 100000 is invalid: allowed is at most 22368 for this scenario",
+    ),
     ("seed = -1", &[], "seed = -1"),
     ("seed = \"abc\"", &[], "seed = \"abc\""),
     ("name = \"a/b\"", &[], "name = \"a/b\""),
