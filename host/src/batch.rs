@@ -128,6 +128,12 @@ pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
         None => None,
         Some(path) => {
             let header = checkpoint_header(plan)?;
+            if opts.resume && !path.exists() {
+                eprintln!(
+                    "note: no checkpoint at {}: running the whole batch",
+                    path.display()
+                );
+            }
             if opts.resume && path.exists() {
                 let (ck, records) = Checkpoint::resume(path, header)?;
                 for r in records {
