@@ -563,6 +563,28 @@ mod tests {
     }
 
     #[test]
+    fn kernel_field_names_are_scenario_keys() {
+        use stopgo_kernel::Field;
+        let keys: Vec<&str> = FIELD_DOCS.iter().map(|(k, _)| *k).collect();
+        for field in [
+            Field::Vehicles,
+            Field::RingLength,
+            Field::InitialSpacing,
+            Field::FreeFlowSpeed,
+            Field::JamSpacing,
+            Field::TimeGap,
+            Field::Sigma,
+            Field::MinSpacing,
+            Field::AnticipationDepth,
+            Field::Mpr,
+            Field::Positions,
+            Field::LeaderSpeed,
+        ] {
+            assert!(keys.contains(&field.name()), "{}", field.name());
+        }
+    }
+
+    #[test]
     fn every_field_is_documented_once() {
         let table = toml::Table::try_from(Scenario {
             ring_length: Some(Real(1.0)),
