@@ -352,7 +352,9 @@ fn thread_count_does_not_change_any_output() {
     }
 }
 
-/// A long-enough batch for an interruption to land in the middle of it.
+/// A long-enough batch for an interruption to land in the middle of it:
+/// about 2 s in a debug build, 0.6 s in release (more runs there, so that a
+/// test thread starved for a while by parallel tests still kills it mid-way).
 const LONG: &str = r#"
 road = "ring"
 ring_length = 1000
@@ -361,9 +363,11 @@ kinds = ["HV", "MAV"]
 mpr = 0.05
 horizon = 300
 warmup = 0
-runs = 1500
 seed = 5
 "#;
+
+/// Runs per arm of [`LONG`].
+const LONG_RUNS: usize = if cfg!(debug_assertions) { 1500 } else { 5000 };
 
 fn checkpoint_records(out: &Path) -> usize {
     let len = std::fs::metadata(out.join(".checkpoint.stopgo")).map_or(0, |m| m.len() as usize);
@@ -409,7 +413,7 @@ fn interrupt_mid_batch(
 #[test]
 fn resume_after_a_real_kill_is_bit_identical() {
     let dir = tempfile::tempdir().unwrap();
-    let file = scenario(dir.path(), "long", LONG);
+    let file = scenario(dir.path(), "long", &format!("{LONG}runs = {LONG_RUNS}\n"));
     let f = file.to_str().unwrap();
     let whole = dir.path().join("whole");
     ok(
@@ -426,7 +430,7 @@ fn resume_after_a_real_kill_is_bit_identical() {
         }
         let saved = checkpoint_records(&out);
         assert!(
-            (20..3000).contains(&saved),
+            (20..2 * LONG_RUNS).contains(&saved),
             "{case}: {saved} runs checkpointed"
         );
         assert!(
