@@ -18,7 +18,7 @@
 use crate::checkpoint::{Checkpoint, Header, fnv1a};
 use crate::error::Interrupted;
 use crate::plan::{CAPACITY, Plan};
-use crate::simulate::{RunResult, simulate};
+use crate::simulate::{RunResult, simulate_in};
 use crate::stats::{Estimate, estimate, t_quantile_975};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -192,27 +192,31 @@ pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
         failure: None,
     });
     pool.install(|| {
-        pending.par_iter().for_each(|&job| {
-            if stopping() {
-                return;
-            }
-            let (arm, run) = (job % arms, (job / arms) as u64);
-            let result = simulate(plan, arm, run, |_| {});
-            let mut guard = collector.lock().unwrap_or_else(PoisonError::into_inner);
-            let c = &mut *guard;
-            let filed = result.and_then(|r| {
-                if let Some(ck) = c.checkpoint.as_mut() {
-                    ck.append(arm as u32, run, &r)?;
+        // Each worker (each rayon split) reuses one boxed `Sim`.
+        pending.par_iter().for_each_init(
+            || None,
+            |sim, &job| {
+                if stopping() {
+                    return;
                 }
-                c.slots[job] = Some(r);
-                Ok(())
-            });
-            if let Err(e) = filed {
-                stop.store(true, Ordering::Relaxed);
-                c.failure.get_or_insert(e);
-            }
-            bar.inc(1);
-        });
+                let (arm, run) = (job % arms, (job / arms) as u64);
+                let result = simulate_in(sim, plan, arm, run, |_| {});
+                let mut guard = collector.lock().unwrap_or_else(PoisonError::into_inner);
+                let c = &mut *guard;
+                let filed = result.and_then(|r| {
+                    if let Some(ck) = c.checkpoint.as_mut() {
+                        ck.append(arm as u32, run, &r)?;
+                    }
+                    c.slots[job] = Some(r);
+                    Ok(())
+                });
+                if let Err(e) = filed {
+                    stop.store(true, Ordering::Relaxed);
+                    c.failure.get_or_insert(e);
+                }
+                bar.inc(1);
+            },
+        );
     });
     bar.finish_and_clear();
     let Collector {

@@ -37,40 +37,61 @@ impl RunResult {
 
 /// Runs `run` of `arm`, calling `observe` on the initial state and after
 /// every step.
-///
-/// Never inlined: the kernel returns its `Sim` (about 80 kB at the host's
-/// capacity) by value, and inlined into rayon's recursive splitting that
-/// temporary would sit in every level's stack frame.
-#[inline(never)]
 pub fn simulate<F: FnMut(&HostSim)>(
+    plan: &Plan,
+    arm: usize,
+    run: u64,
+    observe: F,
+) -> Result<RunResult> {
+    simulate_in(&mut None, plan, arm, run, observe)
+}
+
+/// [`simulate`] in a reusable simulation: `slot` holds a boxed `Sim` from
+/// an earlier run (or `None`), which the kernel re-initialises in place
+/// with [`Sim::reset`](stopgo_kernel::Sim::reset) — the same state
+/// [`Sim::new`](stopgo_kernel::Sim::new) builds, without a new 80 kB
+/// allocation and copy per run. A batch worker keeps one slot.
+///
+/// Never inlined: the first run of a slot builds its `Sim` by value, and
+/// inlined into rayon's recursive splitting that temporary would sit in
+/// every level's stack frame.
+#[inline(never)]
+pub fn simulate_in<F: FnMut(&HostSim)>(
+    slot: &mut Option<Box<HostSim>>,
     plan: &Plan,
     arm: usize,
     run: u64,
     mut observe: F,
 ) -> Result<RunResult> {
     let config = plan.config(arm);
-    let mut sim = Box::new(
-        HostSim::new(&config, plan.seed, run)
-            .with_context(|| format!("building run {run} of arm {arm}"))?,
-    );
+    let context = || format!("building run {run} of arm {arm}");
+    let sim = match slot {
+        Some(sim) => {
+            sim.reset(&config, plan.seed, run).with_context(context)?;
+            sim
+        }
+        None => slot.insert(Box::new(
+            HostSim::new(&config, plan.seed, run).with_context(context)?,
+        )),
+    };
     if let Some(speed) = plan.leader_speed {
         sim.set_leader_speed(speed)
             .context("setting leader_speed")?;
     }
-    observe(&sim);
+    observe(sim);
     let curve = if plan.is_ring() {
         let mut spread = Vec::with_capacity(plan.steps as usize + 1);
         spread.push(sim.speed_spread());
         for _ in 0..plan.steps {
             sim.step();
-            observe(&sim);
+            observe(sim);
             spread.push(sim.speed_spread());
         }
         spread
     } else {
         for _ in 0..plan.steps {
             sim.step();
-            observe(&sim);
+            observe(sim);
         }
         let m = sim.metrics();
         (0..plan.vehicles).map(|slot| m.speed_std(slot)).collect()

@@ -29,7 +29,8 @@ fn bits(results: &[Vec<stopgo_host::simulate::RunResult>]) -> Vec<u64> {
 
 /// Thousands of tiny jobs on up to 8 workers: deep rayon splitting and
 /// stealing (this once overflowed a worker's stack), identical bits on every
-/// thread count, and each run equal to the same run simulated alone.
+/// thread count, and each run equal to the same run simulated alone (workers
+/// reuse one `Sim` through `Sim::reset`; a run alone builds a fresh one).
 #[test]
 fn many_workers_and_many_runs_give_the_same_bits() {
     let p = plan(
