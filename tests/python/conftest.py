@@ -44,6 +44,18 @@ def fmu_path():
 
 
 @pytest.fixture(scope="session")
+def stopgo_exe():
+    """The CLI, built by `cargo build -p stopgo-host` (quick when up to date)."""
+    target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+    done = subprocess.run(["cargo", "build", "-q", "-p", "stopgo-host"], cwd=ROOT,
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    exe = target / "debug" / "stopgo"
+    assert exe.is_file(), exe
+    return exe
+
+
+@pytest.fixture(scope="session")
 def model_description(fmu_path):
     return read_model_description(fmu_path)
 

@@ -374,17 +374,6 @@ def test_time_is_start_plus_steps_times_tau(slave):
 # ---- bit-exact agreement with the CLI ------------------------------------
 
 
-def stopgo_binary():
-    """Builds the CLI (cargo build -p stopgo-host) and returns its path."""
-    target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-    done = subprocess.run(["cargo", "build", "-q", "-p", "stopgo-host"], cwd=ROOT,
-                          capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    exe = target / "debug" / "stopgo"
-    assert exe.is_file(), exe
-    return exe
-
-
 SCENARIOS = {
     "ring_mav": (
         dict(road="ring", vehicles=50, ring_length=1000.0, kind="MAV", mpr=0.1,
@@ -404,11 +393,11 @@ def toml_value(v):
 
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
-def test_fmu_and_stopgo_run_give_the_same_bits(name, slave, tmp_path):
+def test_fmu_and_stopgo_run_give_the_same_bits(name, slave, stopgo_exe, tmp_path):
     cli, fmu_params = SCENARIOS[name]
     seed = 0x1234_5678_9ABC_DEF0  # above 2^32: both halves matter
     run_index = 3
-    exe = stopgo_binary()
+    exe = stopgo_exe
     scenario = tmp_path / f"{name}.toml"
     scenario.write_text("".join(f"{k} = {toml_value(v)}\n" for k, v in cli.items()))
     out = tmp_path / "out"
