@@ -3,7 +3,7 @@
 //! The model of stopgo: Newell's simplified car-following model with a
 //! white-noise perception error (Martínez, IEEE ITSC 2023), on an open road
 //! behind an exogenous leader or on a ring, with seven vehicle kinds. It is
-//! `no_std`, allocation-free and `unsafe`-free; vehicle storage has a fixed
+//! `no_std`, allocation-free and `#![forbid(unsafe_code)]`; vehicle storage has a fixed
 //! capacity set by a const generic ([`Sim<CAP>`](Sim)), and asking for more
 //! vehicles than that is an error, never a truncation.
 //!
