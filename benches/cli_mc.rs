@@ -19,8 +19,9 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use std::hint::black_box;
 use std::time::Duration;
 use stopgo_host::batch::{BatchOptions, run_batch};
-use stopgo_host::plan::{HostSim, Plan};
+use stopgo_host::plan::Plan;
 use stopgo_host::scenario::Scenario;
+use stopgo_host::simulate::kernel_baseline;
 
 const RING: &str = r#"
 road = "ring"
@@ -44,22 +45,6 @@ fn plan(text: &str) -> Plan {
         .expect("bench scenario is valid")
 }
 
-fn kernel_runs(plan: &Plan, spread: bool) -> f64 {
-    let config = plan.config(0);
-    let mut acc = 0.0;
-    for run in 0..plan.runs {
-        let mut sim = Box::new(HostSim::new(&config, plan.seed, run).expect("valid"));
-        for _ in 0..plan.steps {
-            sim.step();
-            if spread {
-                acc += sim.speed_spread();
-            }
-        }
-        acc += sim.speeds()[0];
-    }
-    acc
-}
-
 fn monte_carlo(c: &mut Criterion) {
     for (name, text) in [("ring200", RING), ("open200", OPEN)] {
         let plan = plan(text);
@@ -68,11 +53,11 @@ fn monte_carlo(c: &mut Criterion) {
         group.sample_size(15);
         group.measurement_time(Duration::from_secs(6));
         group.bench_function("kernel_step", |b| {
-            b.iter(|| black_box(kernel_runs(&plan, false)));
+            b.iter(|| black_box(kernel_baseline(&plan, false)));
         });
         if plan.is_ring() {
             group.bench_function("kernel_step_spread", |b| {
-                b.iter(|| black_box(kernel_runs(&plan, true)));
+                b.iter(|| black_box(kernel_baseline(&plan, true)));
             });
         }
         for threads in [1, 2] {

@@ -10,8 +10,9 @@
 
 use std::time::Instant;
 use stopgo_host::batch::{BatchOptions, run_batch};
-use stopgo_host::plan::{HostSim, Plan};
+use stopgo_host::plan::Plan;
 use stopgo_host::scenario::Scenario;
+use stopgo_host::simulate::kernel_baseline;
 
 const WORKLOADS: [(&str, &str); 2] = [
     (
@@ -26,22 +27,6 @@ const WORKLOADS: [(&str, &str); 2] = [
 
 /// One timed configuration: runs the whole workload once.
 type Workload<'a> = Box<dyn Fn() -> f64 + 'a>;
-
-fn kernel(plan: &Plan, spread: bool) -> f64 {
-    let config = plan.config(0);
-    let mut acc = 0.0;
-    for run in 0..plan.runs {
-        let mut sim = Box::new(HostSim::new(&config, plan.seed, run).expect("valid"));
-        for _ in 0..plan.steps {
-            sim.step();
-            if spread {
-                acc += sim.speed_spread();
-            }
-        }
-        acc += sim.speeds()[0];
-    }
-    acc
-}
 
 fn host(plan: &Plan, threads: usize) -> f64 {
     let options = BatchOptions {
@@ -61,7 +46,10 @@ fn main() -> anyhow::Result<()> {
         let plan = Plan::new(&Scenario::from_toml(text, name)?)?;
         let work = plan.vehicle_steps() as f64;
         let mut configs: Vec<(&str, Workload<'_>)> = vec![
-            ("kernel Sim::step", Box::new(|| kernel(&plan, false))),
+            (
+                "kernel Sim::step",
+                Box::new(|| kernel_baseline(&plan, false)),
+            ),
             ("host, 1 thread", Box::new(|| host(&plan, 1))),
             ("host, 2 threads", Box::new(|| host(&plan, 2))),
         ];
@@ -70,7 +58,7 @@ fn main() -> anyhow::Result<()> {
                 1,
                 (
                     "kernel Sim::step + speed_spread",
-                    Box::new(|| kernel(&plan, true)),
+                    Box::new(|| kernel_baseline(&plan, true)),
                 ),
             );
         }

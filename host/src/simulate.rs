@@ -176,3 +176,26 @@ pub fn record(plan: &Plan, arm: usize, run: u64) -> Result<(RunResult, Trajector
     })?;
     Ok((result, traj))
 }
+
+/// The bare kernel stepping every run of the plan's first arm, with none of
+/// the host's bookkeeping (and, with `spread`, the ring's per-step metric):
+/// the baseline that the Monte Carlo benchmarks compare the host against.
+/// Returns a value that depends on every run, for `black_box`.
+pub fn kernel_baseline(plan: &Plan, spread: bool) -> f64 {
+    let config = plan.config(0);
+    let mut acc = 0.0;
+    for run in 0..plan.runs {
+        let Ok(sim) = HostSim::new(&config, plan.seed, run) else {
+            return f64::NAN; // a validated plan cannot get here
+        };
+        let mut sim = Box::new(sim);
+        for _ in 0..plan.steps {
+            sim.step();
+            if spread {
+                acc += sim.speed_spread();
+            }
+        }
+        acc += sim.speeds()[0];
+    }
+    acc
+}
