@@ -383,6 +383,20 @@ fn validate(s: &Scenario) -> Result<Plan, InputError> {
                     intelligent,
                 }
             };
+            // Two MPRs that round to the same count would simulate the same
+            // arm twice under two names (and overwrite each other's files).
+            if let Some(twin) = arms.iter().find(|a| {
+                a.kind == arm.kind && a.intelligent == arm.intelligent && a.mpr != arm.mpr
+            }) {
+                return Err(InputError::new(format!(
+                    "mprs contains {} and {}, which both give {} {} among {vehicles} vehicles: \
+                     allowed are MPRs that give different counts (round(mpr * vehicles))",
+                    twin.mpr,
+                    arm.mpr,
+                    arm.intelligent,
+                    arm.kind.name()
+                )));
+            }
             if !arms.contains(&arm) {
                 arms.push(arm);
             }

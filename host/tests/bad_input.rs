@@ -24,6 +24,11 @@ const CASES: &[(&str, &[&str], &str)] = &[
     ("mpr = -0.1", &[], "mpr = -0.1"),
     ("mprs = [0.1, 2]", &[], "mprs contains 2"),
     ("mpr = 0.1\nmprs = [0.2]", &[], "mpr and mprs"),
+    (
+        "kind = \"AV\"\nmprs = [0.014, 0.006]",
+        &[],
+        "mprs contains 0.014 and 0.006, which both give 1 AV among 100 vehicles",
+    ),
     ("placement = \"explicit\"", &[], "positions is missing"),
     (
         "placement = \"explicit\"\npositions = [0]",
