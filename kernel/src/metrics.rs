@@ -8,6 +8,11 @@
 use heapless::Vec;
 
 /// Streaming statistics of one run.
+///
+/// The per-vehicle speed mean and std cover the window: the states at steps
+/// `warmup_steps, warmup_steps + 1, ...` (both ends included). The counters
+/// cover the whole run: the minimum spacing every state from the initial
+/// one; guard activations, overlaps and stopped vehicle-steps every step.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Metrics<const CAP: usize> {
     /// States recorded in the window so far.
