@@ -110,26 +110,38 @@ pub fn headline_name(plan: &Plan) -> &'static str {
     }
 }
 
+/// Name of the per-run column that averages the metric curve.
+pub fn curve_mean_name(plan: &Plan) -> &'static str {
+    if plan.is_ring() {
+        "mean_speed_spread"
+    } else {
+        "mean_vehicle_speed_std"
+    }
+}
+
 /// Per-run table: `kind,mpr,intelligent,run,min_spacing,guard_activations,
-/// overlaps,stopped_fraction,<headline>`, one row per arm and run.
+/// overlaps,stopped_fraction,<headline>,<curve mean>`, one row per arm and
+/// run (see [`RunResult::headline`] and [`RunResult::curve_mean`]).
 /// `first_run` is the index of `results[arm][0]` (non-zero for `stopgo run`).
 pub fn runs_csv(plan: &Plan, results: &[Vec<RunResult>], first_run: u64) -> Vec<u8> {
     let mut out = format!(
-        "kind,mpr,intelligent,run,min_spacing,guard_activations,overlaps,stopped_fraction,{}\n",
-        headline_name(plan)
+        "kind,mpr,intelligent,run,min_spacing,guard_activations,overlaps,stopped_fraction,{},{}\n",
+        headline_name(plan),
+        curve_mean_name(plan)
     );
     for (arm, runs) in results.iter().enumerate() {
         let head = arm_columns(plan, arm);
         for (r, res) in runs.iter().enumerate() {
             let _ = writeln!(
                 out,
-                "{head},{},{},{},{},{},{}",
+                "{head},{},{},{},{},{},{},{}",
                 first_run + r as u64,
                 float(res.min_spacing),
                 res.guard_activations,
                 res.overlaps,
                 float(res.stopped_fraction),
-                float(res.headline())
+                float(res.headline()),
+                float(res.curve_mean(plan))
             );
         }
     }

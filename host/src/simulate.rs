@@ -33,6 +33,24 @@ impl RunResult {
     pub fn headline(&self) -> f64 {
         self.curve.last().copied().unwrap_or(f64::NAN)
     }
+
+    /// The curve's average, a per-run number for paired comparisons beyond
+    /// the headline: the mean speed std over all followers (open road), or
+    /// the mean cross-vehicle speed std over the steps of the window
+    /// `[warmup, horizon]` (ring). NaN when there is nothing to average.
+    pub fn curve_mean(&self, plan: &Plan) -> f64 {
+        let values = if plan.is_ring() {
+            let first = usize::try_from(plan.warmup_steps).unwrap_or(usize::MAX);
+            self.curve.get(first..).unwrap_or(&[])
+        } else {
+            &self.curve[..]
+        };
+        if values.is_empty() {
+            f64::NAN
+        } else {
+            values.iter().sum::<f64>() / values.len() as f64
+        }
+    }
 }
 
 /// Runs `run` of `arm`, calling `observe` on the initial state and after

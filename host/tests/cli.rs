@@ -292,12 +292,35 @@ fn mc_writes_curves_runs_plots_and_metadata() {
             "guard_activations",
             "overlaps",
             "stopped_fraction",
-            "last_vehicle_speed_std"
+            "last_vehicle_speed_std",
+            "mean_vehicle_speed_std"
         ]
     );
     assert_eq!(runs.len(), 3 * 6);
-    for column in [1, 4, 7, 8] {
+    for column in [1, 4, 7, 8, 9] {
         assert_float_column(&runs, column);
+    }
+    // The per-run platoon average agrees with the curves: the mean over runs
+    // of the mean over followers is the mean over followers of the mean
+    // over runs (up to rounding).
+    for arm in ["HV", "MAV"] {
+        let mean = |values: Vec<f64>| values.iter().sum::<f64>() / values.len() as f64;
+        let from_runs = mean(
+            runs.iter()
+                .filter(|r| r[0] == arm)
+                .map(|r| r[9].parse().unwrap())
+                .collect(),
+        );
+        let from_curves = mean(
+            rows.iter()
+                .filter(|r| r[0] == arm)
+                .map(|r| r[4].parse().unwrap())
+                .collect(),
+        );
+        assert!(
+            (from_runs - from_curves).abs() <= 1e-12 * from_curves,
+            "{arm}: {from_runs} vs {from_curves}"
+        );
     }
     for column in [1, 4, 5, 6, 7] {
         assert_float_column(&rows, column);

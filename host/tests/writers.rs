@@ -87,11 +87,11 @@ fn curves_and_runs_snapshot_open_road() {
     let results = vec![vec![run(1.5), run(2.5)], vec![run(0.75), run(f64::NAN)]];
     assert_eq!(
         String::from_utf8(runs_csv(&p, &results, 0)).unwrap(),
-        "kind,mpr,intelligent,run,min_spacing,guard_activations,overlaps,stopped_fraction,last_vehicle_speed_std\n\
-         HV,0.0,0,0,17.25,3,0,0.125,1.5\n\
-         HV,0.0,0,1,17.25,3,0,0.125,2.5\n\
-         FCAV,0.5,1,0,17.25,3,0,0.125,0.75\n\
-         FCAV,0.5,1,1,17.25,3,0,0.125,\n"
+        "kind,mpr,intelligent,run,min_spacing,guard_activations,overlaps,stopped_fraction,last_vehicle_speed_std,mean_vehicle_speed_std\n\
+         HV,0.0,0,0,17.25,3,0,0.125,1.5,1.0\n\
+         HV,0.0,0,1,17.25,3,0,0.125,2.5,1.5\n\
+         FCAV,0.5,1,0,17.25,3,0,0.125,0.75,0.625\n\
+         FCAV,0.5,1,1,17.25,3,0,0.125,,\n"
     );
 }
 
@@ -117,8 +117,8 @@ fn curves_snapshot_ring_and_run_offset() {
     }]];
     assert_eq!(
         String::from_utf8(runs_csv(&p, &results, 7)).unwrap(),
-        "kind,mpr,intelligent,run,min_spacing,guard_activations,overlaps,stopped_fraction,final_speed_spread\n\
-         HV,0.0,0,7,25.0,0,2,0.0,0.2\n"
+        "kind,mpr,intelligent,run,min_spacing,guard_activations,overlaps,stopped_fraction,final_speed_spread,mean_speed_spread\n\
+         HV,0.0,0,7,25.0,0,2,0.0,0.2,0.1\n"
     );
 }
 
