@@ -482,15 +482,7 @@ fn cmd_mc(args: &McArgs) -> Result<()> {
     let hint = resume_hint();
     let outcome = run_batch(
         &plan,
-        &BatchOptions {
-            threads,
-            progress: true,
-            checkpoint: Some(&ck),
-            resume: args.resume,
-            interrupt: Some(&INTERRUPTED),
-            resume_hint: &hint,
-            label: &plan.scenario.name,
-        },
+        &command_line_batch(&plan, threads, &ck, args.resume, &hint),
     )?;
     let write_start = Instant::now();
     let (summaries, files) = write_batch_outputs(&plan, &dir, "", &outcome)?;
@@ -519,6 +511,27 @@ fn cmd_mc(args: &McArgs) -> Result<()> {
         dir.display()
     );
     Ok(())
+}
+
+/// Options of a batch started from the command line: a progress bar on a
+/// terminal, a checkpoint in the output folder, and Ctrl-C or SIGTERM
+/// stopping it resumably.
+pub fn command_line_batch<'a>(
+    plan: &'a Plan,
+    threads: usize,
+    checkpoint: &'a std::path::Path,
+    resume: bool,
+    resume_hint: &'a str,
+) -> BatchOptions<'a> {
+    BatchOptions {
+        threads,
+        progress: true,
+        checkpoint: Some(checkpoint),
+        resume,
+        interrupt: Some(&INTERRUPTED),
+        resume_hint,
+        label: &plan.scenario.name,
+    }
 }
 
 /// Prints each arm's headline estimate.

@@ -9,9 +9,9 @@
 //! end of the horizon. Each batch keeps a checkpoint until the whole paper
 //! is written, so `--resume` after an interruption redoes nothing.
 
-use crate::batch::{ArmSummary, BatchOptions, run_batch};
+use crate::batch::{ArmSummary, run_batch};
 use crate::cli::{
-    INTERRUPTED, PaperArgs, RunFigures, check_checkpoint, checkpoint_path, thread_count,
+    PaperArgs, RunFigures, check_checkpoint, checkpoint_path, command_line_batch, thread_count,
     write_batch_outputs, write_run_outputs,
 };
 use crate::output::{float, metadata, now_utc, prepare_out_dir, write_atomic, write_metadata};
@@ -200,15 +200,7 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
                 let ck = checkpoint_path(&dir, prefix);
                 let outcome = run_batch(
                     plan,
-                    &BatchOptions {
-                        threads,
-                        progress: true,
-                        checkpoint: Some(&ck),
-                        resume: args.resume,
-                        interrupt: Some(&INTERRUPTED),
-                        resume_hint: &hint,
-                        label: &plan.scenario.name,
-                    },
+                    &command_line_batch(plan, threads, &ck, args.resume, &hint),
                 )?;
                 let (summaries, written) = write_batch_outputs(plan, &dir, prefix, &outcome)?;
                 files.extend(written);
