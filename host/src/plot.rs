@@ -418,12 +418,18 @@ fn band_outlines(x: &[f64], lower: &[f64], upper: &[f64]) -> Vec<Vec<(f64, f64)>
     outlines
 }
 
+/// A white canvas with `title` on top; returns the area below the title.
+fn titled_canvas<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+) -> Result<DrawingArea<DB, Shift>> {
+    root.fill(&WHITE).map_err(drawing_error)?;
+    root.titled(title, text(TITLE_SIZE)).map_err(drawing_error)
+}
+
 impl Plan for LinePlan<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
-        root.fill(&WHITE).map_err(drawing_error)?;
-        let area = root
-            .titled(self.chart.title, text(TITLE_SIZE))
-            .map_err(drawing_error)?;
+        let area = titled_canvas(root, self.chart.title)?;
         let mut chart = ChartBuilder::on(&area)
             .margin(MARGIN)
             .margin_right(2 * MARGIN)
@@ -715,10 +721,7 @@ fn colour_runs(thinned: &[Sample], max_speed: f64) -> Vec<(usize, Vec<(f64, f64)
 
 impl Plan for SpaceTimePlan<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
-        root.fill(&WHITE).map_err(drawing_error)?;
-        let area = root
-            .titled(self.chart.title, text(TITLE_SIZE))
-            .map_err(drawing_error)?;
+        let area = titled_canvas(root, self.chart.title)?;
         let (main, bar) = match self.chart.colouring {
             Colouring::BySpeed { max_speed } => {
                 let (main, bar) = area.split_horizontally(area.dim_in_pixel().0 as i32 - 120);
