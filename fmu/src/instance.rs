@@ -21,9 +21,9 @@ use stopgo_kernel::{
 /// The kernel instance of the FMU.
 pub type FmuSim = Sim<CAPACITY>;
 
-/// Relative tolerance for "a whole multiple of tau" and for matching the
-/// current communication point with the FMU's time.
-pub const STEP_TOLERANCE: f64 = 1e-9;
+/// Relative tolerance for "a whole multiple of tau" (the kernel's) and for
+/// matching the current communication point with the FMU's time.
+pub use stopgo_kernel::STEP_TOLERANCE;
 
 /// The states of an FMI 2.0 co-simulation slave (FMI 2.0 section 4.2.4),
 /// as bits so that each function can declare the states it allows.
@@ -605,20 +605,11 @@ impl Instance {
     }
 }
 
-/// The number of steps of `tau` in `step`, if it is a whole multiple within
-/// [`STEP_TOLERANCE`].
+/// The number of steps of `tau` in `step`, if it is a whole multiple (at
+/// least one) within [`STEP_TOLERANCE`]: the kernel's
+/// [`stopgo_kernel::whole_steps`].
 pub fn whole_steps(step: f64, tau: f64) -> Result<u64, FmuError> {
-    let ratio = step / tau;
-    let steps = ratio.round();
-    let whole = step >= 0.0
-        && steps.is_finite()
-        && steps < u64::MAX as f64
-        && (step - steps * tau).abs() <= STEP_TOLERANCE * step.max(tau);
-    if whole {
-        Ok(steps as u64)
-    } else {
-        Err(FmuError::StepSize { step, tau })
-    }
+    stopgo_kernel::whole_steps(step, tau).ok_or(FmuError::StepSize { step, tau })
 }
 
 fn saturating_i32(v: u64) -> i32 {
@@ -815,7 +806,7 @@ mod tests {
     #[test]
     fn step_sizes_must_be_whole_multiples_of_tau() {
         assert_eq!(whole_steps(1.5, 1.5).unwrap(), 1);
-        assert_eq!(whole_steps(0.0, 1.5).unwrap(), 0);
+        assert!(whole_steps(0.0, 1.5).is_err());
         assert_eq!(whole_steps(4.5 + 1e-12, 1.5).unwrap(), 3);
         assert!(whole_steps(1.0, 1.5).is_err());
         assert!(whole_steps(-1.5, 1.5).is_err());

@@ -25,8 +25,6 @@ pub const MAX_RUNS: u64 = 1_000_000;
 pub const MAX_STEPS: u64 = 10_000_000;
 /// Largest memory, in bytes, that a batch's per-run curves may take.
 pub const MAX_BATCH_BYTES: u64 = 4 << 30;
-/// Relative tolerance of "a whole multiple of `time_gap`".
-pub const STEP_TOLERANCE: f64 = 1e-9;
 
 /// One arm of a batch: an intelligent kind at an MPR. Every arm sees the
 /// same noise for the same run index (common random numbers).
@@ -154,29 +152,35 @@ fn real_field(field: &str, value: f64, ok: bool, allowed: &str) -> Result<f64, I
 }
 
 /// `value / tau` as a whole number of steps, or an error naming `field`.
+/// Zero is zero steps (no warm-up); any other value must be at least one
+/// step, by the kernel's [`stopgo_kernel::whole_steps`].
 fn whole_steps(field: &str, value: f64, tau: f64) -> Result<u64, InputError> {
-    let steps = (value / tau).round();
-    let exact = (steps * tau - value).abs() <= STEP_TOLERANCE * value.abs().max(tau);
-    if !exact {
-        let below = (value / tau).floor() * tau;
-        return Err(InputError::field(
-            field,
-            value,
-            format_args!(
-                "a whole multiple of time_gap = {tau} s, so that each run is a whole number of \
-                 steps (nearest: {below} or {})",
-                below + tau
-            ),
-        ));
+    if value == 0.0 {
+        return Ok(0);
     }
-    if steps > MAX_STEPS as f64 {
+    if value / tau > MAX_STEPS as f64 + 0.5 {
         return Err(InputError::field(
             field,
             value,
             format_args!("at most {} s ({MAX_STEPS} steps)", MAX_STEPS as f64 * tau),
         ));
     }
-    Ok(steps as u64)
+    stopgo_kernel::whole_steps(value, tau).ok_or_else(|| {
+        let below = (value / tau).floor() * tau;
+        let nearest = if below < tau {
+            format!("at least one step: {tau}")
+        } else {
+            format!("nearest: {below} or {}", below + tau)
+        };
+        InputError::field(
+            field,
+            value,
+            format_args!(
+                "a whole multiple of time_gap = {tau} s, so that each run is a whole number of \
+                 steps ({nearest})"
+            ),
+        )
+    })
 }
 
 fn validate(s: &Scenario) -> Result<Plan, InputError> {
@@ -547,6 +551,29 @@ mod tests {
             "{e}"
         );
         assert_eq!(plan("horizon = 100.5\nwarmup = 0").unwrap().steps, 67);
+    }
+
+    #[test]
+    fn a_run_has_at_least_one_step() {
+        for (text, field) in [
+            ("horizon = 1e-10\nwarmup = 0", "horizon = "),
+            (
+                "time_gap = 1e308\nhorizon = 15\nwarmup = 0",
+                "horizon = 15 ",
+            ),
+            (
+                "time_gap = 2e12\nhorizon = 1200\nwarmup = 0",
+                "horizon = 1200 ",
+            ),
+            ("horizon = 1.4\nwarmup = 0", "horizon = 1.4"),
+            ("horizon = 15\nwarmup = 1e-10", "warmup = "),
+        ] {
+            let e = plan(text).unwrap_err().to_string();
+            assert!(e.starts_with(field) && e.contains("allowed"), "{text}: {e}");
+        }
+        let e = plan("horizon = 1e-10\nwarmup = 0").unwrap_err().to_string();
+        assert!(e.contains("at least one step"), "{e}");
+        assert_eq!(plan("horizon = 1.5\nwarmup = 0").unwrap().steps, 1);
     }
 
     #[test]

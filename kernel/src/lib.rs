@@ -46,6 +46,7 @@ pub mod noise;
 pub mod placement;
 pub mod sim;
 pub mod state;
+pub mod time;
 mod ziggurat_tables;
 
 #[cfg(test)]
@@ -58,3 +59,4 @@ pub use config::{
 pub use error::{ConfigError, Field, StateError};
 pub use metrics::Metrics;
 pub use sim::{OVERLAP_TOLERANCE, Sim};
+pub use time::{STEP_TOLERANCE, whole_steps};

@@ -612,3 +612,37 @@ fn reset_equals_new_and_leaves_self_alone_on_error() {
     assert!(sim.reset(&bad, 8, 2).is_err());
     assert_eq!(sim, before);
 }
+
+#[test]
+fn whole_steps_counts_whole_multiples_only() {
+    use crate::time::{STEP_TOLERANCE, whole_steps};
+    assert_eq!(whole_steps(1.5, 1.5), Some(1));
+    assert_eq!(whole_steps(600.0, 1.5), Some(400));
+    assert_eq!(whole_steps(100.5, 1.5), Some(67));
+    assert_eq!(whole_steps(4.5 + 1e-12, 1.5), Some(3));
+    // Decimal durations of many steps of a decimal tau still count.
+    assert_eq!(whole_steps(1e6, 0.1), Some(10_000_000));
+    assert_eq!(whole_steps(0.3, 0.1), Some(3));
+    // Within the tolerance of one step, and just beyond it.
+    assert_eq!(
+        whole_steps(1.5 * (1.0 + 0.5 * STEP_TOLERANCE), 1.5),
+        Some(1)
+    );
+    assert_eq!(whole_steps(1.5 * (1.0 + 3.0 * STEP_TOLERANCE), 1.5), None);
+    assert_eq!(whole_steps(100.0, 1.5), None);
+    assert_eq!(whole_steps(1.0, 1.5), None);
+    // A run has at least one step: no tolerance scaled by a huge tau, or by
+    // the duration, can make a short duration count as zero steps.
+    assert_eq!(whole_steps(0.0, 1.5), None);
+    assert_eq!(whole_steps(1e-10, 1.5), None);
+    assert_eq!(whole_steps(15.0, 1e308), None);
+    assert_eq!(whole_steps(1200.0, 2e12), None);
+    assert_eq!(whole_steps(-1.5, 1.5), None);
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        assert_eq!(whole_steps(bad, 1.5), None);
+        assert_eq!(whole_steps(1.5, bad), None);
+    }
+    assert_eq!(whole_steps(1.5, 0.0), None);
+    assert_eq!(whole_steps(1.5, -1.5), None);
+    assert_eq!(whole_steps(1e300, 1e-10), None, "beyond 2^53 steps");
+}
