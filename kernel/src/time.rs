@@ -39,7 +39,7 @@ pub fn whole_steps(duration: f64, time_gap: f64) -> Option<u64> {
     }
     let ratio = duration / time_gap;
     let steps = libm::round(ratio);
-    if !(steps >= 1.0 && steps <= MAX_EXACT_STEPS) {
+    if !(1.0..=MAX_EXACT_STEPS).contains(&steps) {
         return None;
     }
     let allowed = STEP_TOLERANCE + 4.0 * f64::EPSILON * steps;
