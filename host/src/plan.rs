@@ -559,11 +559,16 @@ mod tests {
             ("horizon = 1e-10\nwarmup = 0", "horizon = "),
             (
                 "time_gap = 1e308\nhorizon = 15\nwarmup = 0",
-                "horizon = 15 ",
+                "time_gap = 1e308 ",
             ),
             (
                 "time_gap = 2e12\nhorizon = 1200\nwarmup = 0",
-                "horizon = 1200 ",
+                "time_gap = 2e12 ",
+            ),
+            ("time_gap = 10\nhorizon = 5\nwarmup = 0", "horizon = 5 "),
+            (
+                "initial_spacing = 1e308\nvehicles = 5",
+                "initial_spacing = 1e308 ",
             ),
             ("horizon = 1.4\nwarmup = 0", "horizon = 1.4"),
             ("horizon = 15\nwarmup = 1e-10", "warmup = "),

@@ -11,6 +11,42 @@ use crate::math::{max, min};
 /// Largest multi-anticipation depth the kernel accepts.
 pub const MAX_ANTICIPATION_DEPTH: usize = 16;
 
+/// Most steps one simulation may take: the range of the kernel's guarantees.
+///
+/// A validated configuration never produces a non-finite state, and its
+/// positions keep sub-millimetre resolution, over the first `MAX_STEPS` steps:
+///
+/// - at the start every position lies in `[0, MAX_EXTENT]` (open road: the
+///   leader at `vehicles * initial_spacing`; ring: below `ring_length`);
+/// - a follower's speed is clamped to `[0, free_flow_speed]` and the leader's
+///   to `[0, MAX_SPEED]`, so one step moves any vehicle at most
+///   `MAX_SPEED * MAX_TIME_GAP = 1e4` m forward and never backward;
+/// - after `k <= MAX_STEPS` steps every position lies in `[0, MAX_POSITION]`
+///   with `MAX_POSITION = MAX_EXTENT + MAX_STEPS * MAX_SPEED * MAX_TIME_GAP`
+///   (about 1.0e12 m, where one ulp is 2^-13 m = 0.12 mm), every spacing in
+///   `[-MAX_POSITION, MAX_POSITION]`, every desired spacing (a mean of those)
+///   too, so `V(s)` is finite (`time_gap >= MIN_TIME_GAP`), the noise term is
+///   finite (`sigma <= MAX_SPEED`, and a ziggurat draw is below 14 in
+///   magnitude), and the Welford accumulators of speeds in `[0, MAX_SPEED]`
+///   are finite.
+///
+/// Beyond `MAX_STEPS` positions still stay finite (even 2^64 steps move a
+/// vehicle less than 2e23 m), but lose resolution; the front doors stop there
+/// (the host at its own, lower, step limit; the FMU refuses a step past it),
+/// and a saved state with more steps is refused on decode.
+pub const MAX_STEPS: u64 = 100_000_000;
+/// Largest free-flow speed, leader speed and noise intensity, m/s.
+pub const MAX_SPEED: f64 = 1000.0;
+/// Smallest time gap `tau`, s.
+pub const MIN_TIME_GAP: f64 = 1e-3;
+/// Largest time gap `tau`, s.
+pub const MAX_TIME_GAP: f64 = 10.0;
+/// Largest initial extent of the road (open road: `vehicles *
+/// initial_spacing`; ring: `ring_length`), and largest jam spacing, m.
+pub const MAX_EXTENT: f64 = 1e9;
+/// Bound on every position over the first [`MAX_STEPS`] steps, m.
+pub const MAX_POSITION: f64 = MAX_EXTENT + MAX_STEPS as f64 * MAX_SPEED * MAX_TIME_GAP;
+
 /// The seven vehicle kinds of MODEL.md section 3.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 #[repr(u8)]
@@ -264,17 +300,38 @@ impl Config<'_> {
     /// vehicles allow. `Sim::new` calls it; front doors may call it earlier.
     pub fn validate(&self, capacity: usize) -> Result<(), ConfigError> {
         let p = &self.params;
-        positive(Field::FreeFlowSpeed, p.free_flow_speed)?;
-        positive(Field::JamSpacing, p.jam_spacing)?;
-        positive(Field::TimeGap, p.time_gap)?;
-        if !(p.sigma.is_finite() && p.sigma >= 0.0) {
-            return Err(ConfigError::OutOfRange {
-                field: Field::Sigma,
-                value: p.sigma,
-                allowed: "finite and >= 0",
-            });
-        }
-        positive(Field::MinSpacing, p.min_spacing)?;
+        // The upper bounds keep every state finite over MAX_STEPS steps (see
+        // the comment on MAX_STEPS).
+        let bounded = ConfigError::check_bounds;
+        bounded(
+            Field::FreeFlowSpeed,
+            p.free_flow_speed,
+            (0.0, true),
+            MAX_SPEED,
+            "",
+        )?;
+        bounded(
+            Field::JamSpacing,
+            p.jam_spacing,
+            (0.0, true),
+            MAX_EXTENT,
+            "",
+        )?;
+        bounded(
+            Field::TimeGap,
+            p.time_gap,
+            (MIN_TIME_GAP, false),
+            MAX_TIME_GAP,
+            "",
+        )?;
+        bounded(Field::Sigma, p.sigma, (0.0, false), MAX_SPEED, "")?;
+        bounded(
+            Field::MinSpacing,
+            p.min_spacing,
+            (0.0, true),
+            MAX_EXTENT,
+            "",
+        )?;
         if self.vehicles == 0 || self.vehicles > capacity {
             return Err(ConfigError::CountOutOfRange {
                 field: Field::Vehicles,
@@ -298,16 +355,16 @@ impl Config<'_> {
         }
         match self.road {
             Road::Open { initial_spacing } => {
-                if !(initial_spacing.is_finite() && initial_spacing >= p.min_spacing) {
-                    return Err(ConfigError::OutOfRange {
-                        field: Field::InitialSpacing,
-                        value: initial_spacing,
-                        allowed: "finite and >= min_spacing",
-                    });
-                }
+                bounded(
+                    Field::InitialSpacing,
+                    initial_spacing,
+                    (p.min_spacing, false),
+                    MAX_EXTENT / self.vehicles as f64,
+                    "min_spacing to MAX_EXTENT / vehicles",
+                )?;
             }
             Road::Ring { length } => {
-                positive(Field::RingLength, length)?;
+                bounded(Field::RingLength, length, (0.0, true), MAX_EXTENT, "")?;
                 if length / (self.vehicles as f64) < p.min_spacing {
                     return Err(ConfigError::RingTooShort {
                         length,
@@ -331,28 +388,9 @@ impl Config<'_> {
     }
 }
 
-fn positive(field: Field, value: f64) -> Result<(), ConfigError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(ConfigError::OutOfRange {
-            field,
-            value,
-            allowed: "finite and > 0",
-        })
-    }
-}
-
-/// Checks an exogenous leader speed: finite and not negative (leaders never
-/// move backwards, which the collision guard relies on).
+/// Checks an exogenous leader speed: not negative (leaders never move
+/// backwards, which the collision guard relies on) and at most
+/// [`MAX_SPEED`] (which bounds positions, see [`MAX_STEPS`]).
 pub fn check_leader_speed(speed: f64) -> Result<(), ConfigError> {
-    if speed.is_finite() && speed >= 0.0 {
-        Ok(())
-    } else {
-        Err(ConfigError::OutOfRange {
-            field: Field::LeaderSpeed,
-            value: speed,
-            allowed: "finite and >= 0",
-        })
-    }
+    ConfigError::check_bounds(Field::LeaderSpeed, speed, (0.0, false), MAX_SPEED, "")
 }

@@ -8,6 +8,38 @@
 
 use core::fmt;
 
+/// A float in short form for messages: the shortest round-trip digits,
+/// written plainly (`25`, `0.001`, `1.5`) or in exponent form (`1e308`,
+/// `2e8`, `5e-324`), whichever is shorter, plain up to 6 characters. No
+/// value prints longer than 24 characters (not 309 digits for `1e308`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Short(pub f64);
+
+/// Counts the bytes a formatting would write, without storing them.
+struct Count(usize);
+
+impl fmt::Write for Count {
+    fn write_str(&mut self, s: &str) -> fmt::Result {
+        self.0 += s.len();
+        Ok(())
+    }
+}
+
+impl fmt::Display for Short {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        use fmt::Write as _;
+        let v = self.0;
+        let (mut plain, mut exponent) = (Count(0), Count(0));
+        write!(plain, "{v}")?;
+        write!(exponent, "{v:e}")?;
+        if plain.0 <= 6 || plain.0 <= exponent.0 {
+            write!(f, "{v}")
+        } else {
+            write!(f, "{v:e}")
+        }
+    }
+}
+
 /// A configuration field, named as in scenario files and FMU variables.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[non_exhaustive]
@@ -77,6 +109,22 @@ pub enum ConfigError {
         /// What is allowed, in words (for example `"finite and > 0"`).
         allowed: &'static str,
     },
+    /// A real-valued field is NaN or outside its bounds.
+    OutOfBounds {
+        /// The field.
+        field: Field,
+        /// The value given.
+        value: f64,
+        /// Smallest allowed value.
+        min: f64,
+        /// Whether `min` itself is excluded.
+        min_excluded: bool,
+        /// Largest allowed value.
+        max: f64,
+        /// Where the bounds come from, in words, or `""` when they are the
+        /// field's own (for example `"min_spacing to MAX_EXTENT / vehicles"`).
+        from: &'static str,
+    },
     /// An integer field is outside `min..=max`.
     CountOutOfRange {
         /// The field.
@@ -123,6 +171,7 @@ impl ConfigError {
     pub const fn field(&self) -> Field {
         match *self {
             Self::OutOfRange { field, .. }
+            | Self::OutOfBounds { field, .. }
             | Self::CountOutOfRange { field, .. }
             | Self::OpenRoadOnly { field } => field,
             Self::RingTooShort { .. } => Field::RingLength,
@@ -138,7 +187,30 @@ impl fmt::Display for ConfigError {
                 field,
                 value,
                 allowed,
-            } => write!(f, "{field} = {value} is invalid: allowed is {allowed}"),
+            } => write!(
+                f,
+                "{field} = {} is invalid: allowed is {allowed}",
+                Short(value)
+            ),
+            Self::OutOfBounds {
+                field,
+                value,
+                min,
+                min_excluded,
+                max,
+                from,
+            } => {
+                write!(f, "{field} = {} is invalid: allowed is ", Short(value))?;
+                if min_excluded {
+                    write!(f, "> {} and <= {}", Short(min), Short(max))?;
+                } else {
+                    write!(f, "{} to {}", Short(min), Short(max))?;
+                }
+                if !from.is_empty() {
+                    write!(f, " ({from})")?;
+                }
+                Ok(())
+            }
             Self::CountOutOfRange {
                 field,
                 value,
@@ -151,9 +223,10 @@ impl fmt::Display for ConfigError {
                 min_spacing,
             } => write!(
                 f,
-                "ring_length = {length} is too short for {vehicles} vehicles: allowed is at least \
+                "ring_length = {} is too short for {vehicles} vehicles: allowed is at least \
                  vehicles * min_spacing = {}",
-                vehicles as f64 * min_spacing
+                Short(length),
+                Short(vehicles as f64 * min_spacing)
             ),
             Self::PositionOutOfRange { index, min, max } => write!(
                 f,
@@ -169,6 +242,33 @@ impl fmt::Display for ConfigError {
                     "{field} is invalid on the ring: allowed only on the open road"
                 )
             }
+        }
+    }
+}
+
+impl ConfigError {
+    /// `value` within `[min, max]` (or `(min, max]` when `min.1` is true;
+    /// NaN is never within), or the [`OutOfBounds`](Self::OutOfBounds) error.
+    pub(crate) fn check_bounds(
+        field: Field,
+        value: f64,
+        min: (f64, bool),
+        max: f64,
+        from: &'static str,
+    ) -> Result<(), Self> {
+        let (low, excluded) = min;
+        let above = if excluded { value > low } else { value >= low };
+        if above && value <= max {
+            Ok(())
+        } else {
+            Err(Self::OutOfBounds {
+                field,
+                value,
+                min: low,
+                min_excluded: excluded,
+                max,
+                from,
+            })
         }
     }
 }

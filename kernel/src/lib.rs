@@ -53,7 +53,8 @@ mod ziggurat_tables;
 mod tests;
 
 pub use config::{
-    Config, Fleet, GroupAggregation, MAX_ANTICIPATION_DEPTH, Params, Placement, Road, VehicleKind,
+    Config, Fleet, GroupAggregation, MAX_ANTICIPATION_DEPTH, MAX_EXTENT, MAX_POSITION, MAX_SPEED,
+    MAX_STEPS, MAX_TIME_GAP, MIN_TIME_GAP, Params, Placement, Road, VehicleKind,
     check_leader_speed,
 };
 pub use error::{ConfigError, Field, StateError};

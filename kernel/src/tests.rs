@@ -267,12 +267,15 @@ fn the_leader_drives_at_its_set_speed_and_ring_refuses_one() {
     assert_eq!(sim.leader_position(), x0 + 1.5 * 4.0);
     assert!(matches!(
         sim.set_leader_speed(-1.0),
-        Err(ConfigError::OutOfRange {
+        Err(ConfigError::OutOfBounds {
             field: Field::LeaderSpeed,
             ..
         })
     ));
     assert!(sim.set_leader_speed(f64::NAN).is_err());
+    assert!(sim.set_leader_speed(f64::INFINITY).is_err());
+    assert!(sim.set_leader_speed(1.797e308).is_err());
+    assert!(sim.set_leader_speed(crate::MAX_SPEED).is_ok());
     let mut ring = S::new(&Config::ring(1000.0, 10), 1, 0).unwrap();
     assert_eq!(
         ring.set_leader_speed(3.0),
@@ -316,6 +319,17 @@ fn validation_names_each_bad_field() {
         ({ let mut c = base; c.params.sigma = -0.1; c }, Field::Sigma),
         ({ let mut c = base; c.params.sigma = f64::NAN; c }, Field::Sigma),
         ({ let mut c = base; c.params.min_spacing = 0.0; c }, Field::MinSpacing),
+        ({ let mut c = base; c.params.free_flow_speed = 1001.0; c }, Field::FreeFlowSpeed),
+        ({ let mut c = base; c.params.jam_spacing = 2e9; c }, Field::JamSpacing),
+        ({ let mut c = base; c.params.time_gap = 1e308; c }, Field::TimeGap),
+        ({ let mut c = base; c.params.time_gap = 2e12; c }, Field::TimeGap),
+        ({ let mut c = base; c.params.time_gap = 1e-4; c }, Field::TimeGap),
+        ({ let mut c = base; c.params.sigma = 1e308; c }, Field::Sigma),
+        ({ let mut c = base; c.params.min_spacing = f64::INFINITY; c }, Field::MinSpacing),
+        ({ let mut c = base; c.road = Road::Open { initial_spacing: 1e308 }; c }, Field::InitialSpacing),
+        ({ let mut c = base; c.road = Road::Open { initial_spacing: 1.000001e8 }; c }, Field::InitialSpacing),
+        ({ let mut c = ring; c.road = Road::Ring { length: 2e9 }; c }, Field::RingLength),
+        ({ let mut c = ring; c.road = Road::Ring { length: f64::INFINITY }; c }, Field::RingLength),
         ({ let mut c = base; c.params.anticipation_depth = 0; c }, Field::AnticipationDepth),
         ({ let mut c = base; c.params.anticipation_depth = 17; c }, Field::AnticipationDepth),
         ({ let mut c = ring; c.params.anticipation_depth = 11; c }, Field::AnticipationDepth),
@@ -347,6 +361,14 @@ fn validation_names_each_bad_field() {
     c.fleet.mpr = 1.0;
     assert!(S::new(&c, 1, 0).is_ok());
     assert!(S::new(&Config::open_road(64), 1, 0).is_ok());
+    let mut c = Config::open_road(10);
+    c.road = Road::Open { initial_spacing: 1e8 };
+    c.params.time_gap = crate::MAX_TIME_GAP;
+    c.params.free_flow_speed = crate::MAX_SPEED;
+    c.params.sigma = crate::MAX_SPEED;
+    assert!(S::new(&c, 1, 0).is_ok());
+    c.params.time_gap = crate::MIN_TIME_GAP;
+    assert!(S::new(&c, 1, 0).is_ok());
 }
 
 #[test]
@@ -358,6 +380,55 @@ fn error_messages_read_well() {
     let c = Config::open_road(100);
     let text = std::format!("{}", S::new(&c, 1, 0).unwrap_err());
     assert_eq!(text, "vehicles = 100 is invalid: allowed is 1 to 64");
+    // The issue's case: 5 vehicles 1e308 m apart would put positions at inf.
+    let mut c = Config::open_road(5);
+    c.road = Road::Open {
+        initial_spacing: 1e308,
+    };
+    let text = std::format!("{}", S::new(&c, 1, 0).unwrap_err());
+    assert_eq!(
+        text,
+        "initial_spacing = 1e308 is invalid: allowed is 5 to 2e8 \
+         (min_spacing to MAX_EXTENT / vehicles)"
+    );
+    let mut c = Config::open_road(5);
+    c.params.time_gap = 0.0;
+    let text = std::format!("{}", S::new(&c, 1, 0).unwrap_err());
+    assert_eq!(text, "time_gap = 0 is invalid: allowed is 0.001 to 10");
+    c.params.time_gap = 1.5;
+    c.params.jam_spacing = f64::NAN;
+    let text = std::format!("{}", S::new(&c, 1, 0).unwrap_err());
+    assert_eq!(
+        text,
+        "jam_spacing = NaN is invalid: allowed is > 0 and <= 1e9"
+    );
+}
+
+#[test]
+fn short_floats_in_messages() {
+    use crate::error::Short;
+    let cases = [
+        (0.0, "0"),
+        (1.5, "1.5"),
+        (1e308, "1e308"),
+        (5e-324, "5e-324"),
+        (-1.797e308, "-1.797e308"),
+        (0.1 + 0.2, "0.30000000000000004"),
+        (123456789012345.6, "123456789012345.6"),
+        (1e15, "1e15"),
+        (1e9, "1e9"),
+        (1000.0, "1000"),
+        (25.0, "25"),
+        (0.0001, "0.0001"),
+        (0.00009, "9e-5"),
+        (9.667, "9.667"),
+        (f64::NEG_INFINITY, "-inf"),
+    ];
+    for (value, text) in cases {
+        let shown = std::format!("{}", Short(value));
+        assert_eq!(shown, text);
+        assert!(shown.len() <= 24, "{shown}");
+    }
 }
 
 #[test]
@@ -645,4 +716,119 @@ fn whole_steps_counts_whole_multiples_only() {
     assert_eq!(whole_steps(1.5, 0.0), None);
     assert_eq!(whole_steps(1.5, -1.5), None);
     assert_eq!(whole_steps(1e300, 1e-10), None, "beyond 2^53 steps");
+}
+
+/// Property: a configuration `validate` accepts never produces a non-finite
+/// state, and its positions stay within the bound documented on
+/// [`crate::MAX_STEPS`]. Each field is drawn from its extreme values (zero,
+/// subnormal, the bounds and just beyond, huge, infinite, NaN) and ordinary
+/// ones, for 6000 configurations of every road, kind and size.
+#[test]
+fn every_accepted_config_stays_finite() {
+    const NAN: f64 = f64::NAN;
+    const INF: f64 = f64::INFINITY;
+    // Each field: values within its own bounds, then values beyond them.
+    let speeds: (&[f64], &[f64]) = (
+        &[5e-324, 1e-3, 25.0, 999.9, 1000.0],
+        &[0.0, 1000.1, 1e308, INF, NAN, -1.0],
+    );
+    let lengths: (&[f64], &[f64]) = (
+        &[5e-324, 1e-3, 5.0, 7.5, 22.0, 1e3, 1.25e8, 2e8, 1e9],
+        &[1.1e9, 1e308, INF, NAN, -5.0, 0.0],
+    );
+    let gaps: (&[f64], &[f64]) = (
+        &[1e-3, 0.1, 1.5, 10.0],
+        &[0.0, 9.99e-4, 10.01, 2e12, 1e308, INF, NAN],
+    );
+    let sigmas: (&[f64], &[f64]) = (
+        &[-0.0, 0.0, 5e-324, 0.25, 50.0, 1000.0],
+        &[1000.1, 1e308, INF, NAN, -0.1],
+    );
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(0x5EED);
+    // One field in eight takes a value beyond its bounds.
+    let mut pick = |(inside, beyond): (&[f64], &[f64])| {
+        let r = rng.next_u64();
+        let values = if r % 8 == 0 { beyond } else { inside };
+        values[((r >> 8) % values.len() as u64) as usize]
+    };
+    let (mut accepted, mut refused) = (0u32, 0u32);
+    for case in 0..6000u64 {
+        let vehicles = [1, 2, 5, 8][(case % 4) as usize];
+        let mut config = if case % 2 == 0 {
+            Config::open_road(vehicles)
+        } else {
+            Config::ring(0.0, vehicles)
+        };
+        config.road = match config.road {
+            Road::Open { .. } => Road::Open {
+                initial_spacing: pick(lengths),
+            },
+            Road::Ring { .. } => Road::Ring {
+                length: pick(lengths),
+            },
+        };
+        let p = &mut config.params;
+        p.free_flow_speed = pick(speeds);
+        p.jam_spacing = pick(lengths);
+        p.time_gap = pick(gaps);
+        p.sigma = pick(sigmas);
+        p.min_spacing = pick(lengths);
+        p.guard = case % 3 != 0;
+        p.anticipation_depth = 1 + (case as usize / 4) % vehicles.min(3);
+        p.group_aggregation = if case % 5 == 0 {
+            GroupAggregation::Min
+        } else {
+            GroupAggregation::Mean
+        };
+        config.fleet.kind = VehicleKind::ALL[(case / 2 % 7) as usize];
+        config.fleet.mpr = [0.0, 0.5, 1.0][(case / 14 % 3) as usize];
+        config.warmup_steps = case % 7;
+        let Ok(mut sim) = Sim::<8>::new(&config, case, 0) else {
+            refused += 1;
+            continue;
+        };
+        accepted += 1;
+        let p = *sim.params();
+        let open = matches!(sim.road(), Road::Open { .. });
+        for step in 1..=150u64 {
+            if open && step % 50 == 0 {
+                sim.set_leader_speed(pick((&[0.0, 1e-3, crate::MAX_SPEED], &[0.0])))
+                    .unwrap();
+            }
+            sim.step();
+            // Positions only move forward, at most MAX_SPEED * tau a step,
+            // from within MAX_EXTENT (rounding allowed for, 1e-9 relative).
+            let bound =
+                (crate::MAX_EXTENT + step as f64 * crate::MAX_SPEED * p.time_gap) * (1.0 + 1e-9);
+            let leader = sim.leader_position();
+            let mut values = sim.positions().iter().chain([&leader]);
+            assert!(
+                values.all(|&x| (0.0..=bound).contains(&x)),
+                "case {case} step {step}: {config:?} {:?}",
+                sim.positions()
+            );
+            assert!(
+                sim.speeds()
+                    .iter()
+                    .all(|&v| (0.0..=p.free_flow_speed).contains(&v)),
+                "case {case}: {config:?}"
+            );
+            let m = sim.metrics();
+            let finite = sim.spacings().iter().all(|s| s.is_finite())
+                && m.speed_mean
+                    .iter()
+                    .chain(&m.speed_m2)
+                    .all(|s| s.is_finite())
+                && sim.group_spacing.is_finite()
+                && sim.mean_spacing.is_finite()
+                && m.min_spacing().is_finite()
+                && sim.speed_spread().is_finite();
+            assert!(finite, "case {case} step {step}: {config:?}");
+        }
+    }
+    // Enough of both sides that the property is exercised.
+    assert!(
+        accepted > 500 && refused > 500,
+        "{accepted} accepted, {refused} refused"
+    );
 }
