@@ -381,6 +381,14 @@ impl Config<'_> {
                 allowed: "0 to 1",
             });
         }
+        if self.warmup_steps > MAX_STEPS {
+            return Err(ConfigError::CountOutOfRange {
+                field: Field::WarmupSteps,
+                value: usize::try_from(self.warmup_steps).unwrap_or(usize::MAX),
+                min: 0,
+                max: MAX_STEPS as usize,
+            });
+        }
         if let Placement::Explicit(indices) = self.fleet.placement {
             crate::placement::check_explicit(indices, self.road, self.vehicles)?;
         }

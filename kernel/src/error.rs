@@ -68,6 +68,8 @@ pub enum Field {
     Positions,
     /// Exogenous leader speed in m/s.
     LeaderSpeed,
+    /// First step of the metric window (the host's `warmup` in steps).
+    WarmupSteps,
 }
 
 impl Field {
@@ -86,6 +88,7 @@ impl Field {
             Self::Mpr => "mpr",
             Self::Positions => "positions",
             Self::LeaderSpeed => "leader_speed",
+            Self::WarmupSteps => "warmup_steps",
         }
     }
 }
@@ -276,7 +279,7 @@ impl ConfigError {
 impl core::error::Error for ConfigError {}
 
 /// Why a saved state could not be restored (or written).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 #[non_exhaustive]
 pub enum StateError {
     /// The bytes do not start with the stopgo state magic.
@@ -301,11 +304,34 @@ pub enum StateError {
         /// Capacity of this kernel instance.
         capacity: usize,
     },
-    /// A field decoded to a value no valid simulation can hold.
-    Corrupt {
-        /// Which part of the state.
-        what: &'static str,
+    /// The CRC-32 stored in the state is not the one of its bytes.
+    Checksum {
+        /// CRC-32 stored in the state.
+        stored: u32,
+        /// CRC-32 of the bytes it covers.
+        computed: u32,
     },
+    /// The saved parameters are not a valid configuration.
+    Parameter(ConfigError),
+    /// A field holds a value no simulation of these parameters can reach.
+    Invalid {
+        /// The field, as named in the format description of
+        /// [`state`](crate::state).
+        field: &'static str,
+        /// What is allowed, in words.
+        allowed: &'static str,
+    },
+}
+
+impl StateError {
+    /// The name of the field this error is about, if it is about one.
+    pub fn field(&self) -> Option<&'static str> {
+        match *self {
+            Self::Parameter(e) => Some(e.field().name()),
+            Self::Invalid { field, .. } => Some(field),
+            _ => None,
+        }
+    }
 }
 
 impl fmt::Display for StateError {
@@ -324,7 +350,16 @@ impl fmt::Display for StateError {
                 f,
                 "stopgo state holds {vehicles} vehicles: allowed is at most {capacity}"
             ),
-            Self::Corrupt { what } => write!(f, "stopgo state is corrupt: invalid {what}"),
+            Self::Checksum { stored, computed } => write!(
+                f,
+                "stopgo state is corrupt: its CRC-32 is {stored:08x} but its bytes give \
+                 {computed:08x}"
+            ),
+            Self::Parameter(e) => write!(f, "stopgo state holds an invalid parameter: {e}"),
+            Self::Invalid { field, allowed } => write!(
+                f,
+                "stopgo state is corrupt: {field} is invalid: allowed is {allowed}"
+            ),
         }
     }
 }

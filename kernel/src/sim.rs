@@ -66,7 +66,8 @@ pub struct Sim<const CAP: usize> {
 #[derive(Clone)]
 pub(crate) struct Scratch<const CAP: usize> {
     draws: Vec<f64, CAP>,
-    desired: Vec<f64, CAP>,
+    /// Also `decode`'s place to keep the saved spacings while it checks them.
+    pub(crate) desired: Vec<f64, CAP>,
 }
 
 impl<const CAP: usize> Scratch<CAP> {
@@ -284,6 +285,25 @@ impl<const CAP: usize> Sim<CAP> {
     /// Brings spacings and group aggregates up to date with the positions,
     /// and records the new state in the metrics.
     pub(crate) fn observe(&mut self) {
+        self.refresh();
+        let mut min_spacing = self.metrics.min_spacing;
+        let mut overlaps = 0u64;
+        let overlap_below = self.params.min_spacing - OVERLAP_TOLERANCE;
+        for &s in self.spacing.iter() {
+            min_spacing = min(s, min_spacing);
+            overlaps += u64::from(s < overlap_below);
+        }
+        self.metrics.min_spacing = min_spacing;
+        self.metrics.overlaps += overlaps;
+        if self.steps >= self.warmup_steps {
+            self.metrics.record_speeds(&self.speed);
+        }
+    }
+
+    /// Brings spacings and group aggregates up to date with the positions
+    /// (the part of [`observe`](Self::observe) that is a function of the
+    /// state; `decode` checks a saved state against it).
+    pub(crate) fn refresh(&mut self) {
         let p = &self.params;
         let n = self.position.len();
         let ahead = match self.road {
@@ -295,13 +315,6 @@ impl<const CAP: usize> Sim<CAP> {
         spacing[0] = ahead - x[0];
         for i in 1..n {
             spacing[i] = x[i - 1] - x[i];
-        }
-        let mut min_spacing = self.metrics.min_spacing;
-        let mut overlaps = 0u64;
-        let overlap_below = p.min_spacing - OVERLAP_TOLERANCE;
-        for &s in spacing.iter() {
-            min_spacing = min(s, min_spacing);
-            overlaps += u64::from(s < overlap_below);
         }
         // The group is fixed at placement; skip the pass when there is none.
         if self.group_size > 0 {
@@ -321,11 +334,6 @@ impl<const CAP: usize> Sim<CAP> {
             Road::Ring { length } => length / n as f64,
             Road::Open { .. } => (self.leader_position - self.position[n - 1]) / n as f64,
         };
-        self.metrics.min_spacing = min_spacing;
-        self.metrics.overlaps += overlaps;
-        if self.steps >= self.warmup_steps {
-            self.metrics.record_speeds(&self.speed);
-        }
     }
 
     /// Number of steps taken.

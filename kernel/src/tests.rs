@@ -520,88 +520,295 @@ fn noise_and_placement_streams_differ() {
     }
 }
 
+/// A stepped simulation of each road, with a partial group (so the group
+/// spacing is live) and the metric window open, and one before its window.
+fn saved_states() -> Vec<S> {
+    let mut ring = Config::ring(1200.0, 40);
+    ring.fleet.kind = VehicleKind::Pcv;
+    ring.fleet.mpr = 0.2;
+    ring.params.group_aggregation = GroupAggregation::Min;
+    ring.warmup_steps = 5;
+    let mut open = Config::open_road(12);
+    open.fleet.kind = VehicleKind::Mav;
+    open.fleet.mpr = 0.25;
+    open.params.sigma = 2.0;
+    open.warmup_steps = 30;
+    let mut states = Vec::new();
+    for (config, steps) in [(ring, 50), (open, 40), (open, 10)] {
+        let mut sim = S::new(&config, 77, 2).unwrap();
+        sim.run(steps);
+        states.push(sim);
+    }
+    states
+}
+
+fn encoded(sim: &S) -> Vec<u8> {
+    let mut buf = std::vec![0u8; sim.encoded_len()];
+    assert_eq!(sim.encode(&mut buf), Ok(buf.len()));
+    buf
+}
+
+/// Recomputes the CRC-32 of crafted bytes, so that only the semantic
+/// checks stand between them and a decoded simulation.
+fn reseal(bytes: &mut [u8]) {
+    let end = bytes.len() - 4;
+    let crc = crate::state::crc32(&bytes[..end]);
+    bytes[end..].copy_from_slice(&crc.to_le_bytes());
+}
+
 #[test]
-fn state_round_trips_bit_for_bit() {
-    let mut c = Config::ring(1200.0, 40);
-    c.fleet.kind = VehicleKind::Pcv;
-    c.fleet.mpr = 0.2;
-    c.params.group_aggregation = GroupAggregation::Min;
-    c.warmup_steps = 5;
-    let mut sim = S::new(&c, 77, 2).unwrap();
-    sim.run(50);
-    let mut buf = [0u8; 4096];
-    let len = sim.encode(&mut buf).unwrap();
-    assert_eq!(len, sim.encoded_len());
-    let mut restored = S::decode(&buf[..len]).unwrap();
-    assert_eq!(restored, sim);
-    sim.run(100);
-    restored.run(100);
-    assert_eq!(restored, sim);
-    for (a, b) in sim.positions().iter().zip(restored.positions()) {
-        assert_eq!(a.to_bits(), b.to_bits());
+fn crc32_is_the_ieee_crc() {
+    use crate::state::crc32;
+    // The standard check value of CRC-32/ISO-HDLC, and two known strings.
+    assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
+    assert_eq!(crc32(b""), 0);
+    assert_eq!(
+        crc32(b"The quick brown fox jumps over the lazy dog"),
+        0x414F_A339
+    );
+    // The table-driven form against the bit-at-a-time definition.
+    fn bitwise(bytes: &[u8]) -> u32 {
+        let mut c = !0u32;
+        for &b in bytes {
+            c ^= u32::from(b);
+            for _ in 0..8 {
+                c = if c & 1 == 1 {
+                    (c >> 1) ^ 0xEDB8_8320
+                } else {
+                    c >> 1
+                };
+            }
+        }
+        !c
+    }
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+    let data: Vec<u8> = (0..4096).map(|_| rng.next_u64() as u8).collect();
+    for len in [1, 2, 3, 7, 64, 255, 1000, 4096] {
+        assert_eq!(crc32(&data[..len]), bitwise(&data[..len]), "{len}");
     }
 }
 
 #[test]
-fn corrupt_states_are_refused() {
-    let sim = S::new(&Config::open_road(10), 1, 0).unwrap();
-    let mut buf = [0u8; 2048];
-    let len = sim.encode(&mut buf).unwrap();
-    let good = &buf[..len];
-    assert_eq!(
-        sim.encode(&mut [0u8; 10]),
-        Err(StateError::BadLength {
-            expected: len,
-            found: 10
-        })
-    );
-    assert!(matches!(
-        S::decode(&good[..len - 1]),
-        Err(StateError::BadLength { .. })
-    ));
-    assert!(matches!(
-        S::decode(&good[..3]),
-        Err(StateError::BadLength { .. })
-    ));
-    let mut bad = good.to_vec();
+fn state_round_trips_bit_for_bit() {
+    for sim in saved_states() {
+        let bytes = encoded(&sim);
+        let mut restored = S::decode(&bytes).unwrap();
+        assert_eq!(restored, sim);
+        assert_eq!(encoded(&restored), bytes);
+        let mut sim = sim;
+        sim.run(100);
+        restored.run(100);
+        assert_eq!(restored, sim);
+        for (a, b) in sim.positions().iter().zip(restored.positions()) {
+            assert_eq!(a.to_bits(), b.to_bits());
+        }
+    }
+    // Fresh simulations, before and at the start of the window, also decode.
+    for warmup in [0, 3] {
+        let mut c = Config::open_road(5);
+        c.warmup_steps = warmup;
+        let mut sim = S::new(&c, 1, 0).unwrap();
+        for _ in 0..5 {
+            assert_eq!(S::decode(&encoded(&sim)).unwrap(), sim);
+            sim.step();
+        }
+    }
+}
+
+#[test]
+fn every_bit_flip_and_truncation_is_refused() {
+    for sim in saved_states() {
+        let good = encoded(&sim);
+        let len = good.len();
+        assert_eq!(
+            sim.encode(&mut [0u8; 10]),
+            Err(StateError::BadLength {
+                expected: len,
+                found: 10
+            })
+        );
+        for cut in 0..len {
+            assert!(S::decode(&good[..cut]).is_err(), "cut at {cut}");
+        }
+        let mut longer = good.clone();
+        longer.push(0);
+        assert!(S::decode(&longer).is_err());
+        for bit in 0..8 * len {
+            let mut flipped = good.clone();
+            flipped[bit / 8] ^= 1 << (bit % 8);
+            let err = S::decode(&flipped).unwrap_err();
+            // Past the frame (magic, version, count) only the CRC can tell.
+            if bit / 8 >= 16 {
+                assert!(
+                    matches!(err, StateError::Checksum { .. }),
+                    "bit {bit}: {err}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn the_frame_is_checked() {
+    let good = encoded(&saved_states()[1]);
+    let mut bad = good.clone();
     bad[0] ^= 1;
     assert_eq!(S::decode(&bad), Err(StateError::BadMagic));
-    let mut bad = good.to_vec();
-    bad[8] = 9;
+    let mut bad = good.clone();
+    bad[8] = 1; // the unchecked version 1 is no longer read
     assert_eq!(
         S::decode(&bad),
-        Err(StateError::UnsupportedVersion { found: 9 })
+        Err(StateError::UnsupportedVersion { found: 1 })
     );
-    let mut bad = good.to_vec();
+    let mut bad = good.clone();
     bad[12..16].copy_from_slice(&1000u32.to_le_bytes());
     assert!(matches!(
         S::decode(&bad),
         Err(StateError::CapacityExceeded { .. })
     ));
-    let mut bad = good.to_vec();
-    bad[len - 41] = 7; // the last vehicle's kind
-    assert_eq!(
-        S::decode(&bad),
-        Err(StateError::Corrupt {
-            what: "vehicle kind"
-        })
-    );
-    let mut bad = good.to_vec();
-    bad[16..24].copy_from_slice(&(-1.0f64).to_le_bytes()); // free_flow_speed
-    assert_eq!(
-        S::decode(&bad),
-        Err(StateError::Corrupt { what: "parameters" })
-    );
-    // Every truncation and every single-byte flip is an error or a valid
-    // state, never a panic.
-    for cut in 0..len {
-        assert!(S::decode(&good[..cut]).is_err());
+    let mut bad = good.clone();
+    bad[12..16].copy_from_slice(&11u32.to_le_bytes());
+    assert!(matches!(S::decode(&bad), Err(StateError::BadLength { .. })));
+    let text = std::format!("{}", S::decode(&good[..20]).unwrap_err());
+    assert!(text.contains("20 bytes"), "{text}");
+}
+
+/// Crafted states with a valid CRC: each breaks one rule a reachable state
+/// keeps, and is refused naming its field.
+#[test]
+fn crafted_states_are_refused_naming_the_field() {
+    type Craft = fn(&mut S);
+    #[rustfmt::skip]
+    let cases: [(Craft, &str); 30] = [
+        (|s| s.steps = crate::MAX_STEPS + 1, "steps"),
+        (|s| s.steps = u64::MAX, "steps"),
+        (|s| s.metrics.vehicle_steps = u64::MAX - 3, "vehicle_steps"),
+        (|s| s.metrics.vehicle_steps += 1, "vehicle_steps"),
+        (|s| s.metrics.guard_activations = u64::MAX, "guard_activations"),
+        (|s| s.metrics.stopped_vehicle_steps = u64::MAX - 1, "stopped_vehicle_steps"),
+        (|s| s.metrics.overlaps = u64::MAX, "overlaps"),
+        (|s| s.metrics.window_count += 1, "window_count"),
+        (|s| s.metrics.window_count = u64::MAX, "window_count"),
+        (|s| s.warmup_steps = s.steps + u64::from(s.metrics.window_count > 0), "window_count"),
+        (|s| s.metrics.min_spacing = f64::NAN, "min_spacing_seen"),
+        (|s| s.metrics.min_spacing = 1e9, "min_spacing_seen"),
+        (|s| s.speed[3] = f64::NAN, "speed"),
+        (|s| s.speed[3] = -1.0, "speed"),
+        (|s| s.speed[3] = 25.5, "speed"),
+        (|s| s.position[0] = f64::INFINITY, "position"),
+        (|s| s.position[4] = -1.0, "position"),
+        (|s| s.position[4] = 1e300, "position"),
+        (|s| s.position[4] += 1.0, "spacing"),
+        (|s| s.spacing[2] += 1e-9, "spacing"),
+        (|s| s.leader_position = f64::NAN, "leader_position"),
+        (|s| s.leader_speed = -1.0, "leader_speed"),
+        (|s| s.leader_speed = f64::INFINITY, "leader_speed"),
+        (|s| s.mean_spacing += 1.0, "mean_spacing"),
+        (|s| s.group_spacing = 0.5, "group_spacing"),
+        (|s| s.metrics.speed_mean[1] = f64::NAN, "speed_mean/speed_m2"),
+        (|s| s.metrics.speed_m2[1] = -1.0, "speed_mean/speed_m2"),
+        (|s| s.params.free_flow_speed = -1.0, "free_flow_speed"),
+        (|s| s.params.time_gap = 1e308, "time_gap"),
+        (|s| s.warmup_steps = u64::MAX, "warmup_steps"),
+    ];
+    for sim in saved_states() {
+        assert!(S::decode(&encoded(&sim)).is_ok());
+        for (i, (craft, field)) in cases.iter().enumerate() {
+            let mut bad = sim.clone();
+            craft(&mut bad);
+            let err = S::decode(&encoded(&bad)).unwrap_err();
+            assert_eq!(err.field(), Some(*field), "case {i}: {err}");
+            let text = std::format!("{err}");
+            assert!(text.contains(field) && text.contains("allowed"), "{text}");
+        }
     }
-    for at in 0..len {
-        let mut flipped = good.to_vec();
-        flipped[at] ^= 0xff;
-        let _ = S::decode(&flipped);
+    // Before the window the accumulators are exactly zero.
+    let mut sim = saved_states().remove(2);
+    assert_eq!(sim.metrics.window_count, 0);
+    sim.metrics.speed_mean[0] = 1.0;
+    assert_eq!(
+        S::decode(&encoded(&sim)).unwrap_err().field(),
+        Some("speed_mean/speed_m2")
+    );
+}
+
+/// Tags and codes that no value in memory can hold, crafted as bytes.
+#[test]
+fn crafted_codes_are_refused_naming_the_field() {
+    let good = encoded(&saved_states()[1]);
+    let len = good.len();
+    // Offsets from the layout in the state module's docs.
+    let noise = 8 + 4 + 4 + 46 + 9 + 16 + 32;
+    let cases: [(usize, &[u8], &str); 6] = [
+        (48, &[2], "guard"),
+        (61, &[2], "group_aggregation"),
+        (62, &[2], "road"),
+        (len - 4 - 41, &[7], "vehicle_kind"),
+        (len - 4 - 41, &[0xff], "vehicle_kind"),
+        (noise, &[0; 32], "noise_state"),
+    ];
+    for (at, bytes, field) in cases {
+        let mut bad = good.clone();
+        bad[at..at + bytes.len()].copy_from_slice(bytes);
+        reseal(&mut bad);
+        let err = S::decode(&bad).unwrap_err();
+        assert_eq!(err.field(), Some(field), "{err}");
     }
+    // The anticipation depth is a parameter: on the ring at most N.
+    let ring = encoded(&saved_states()[0]);
+    let mut bad = ring.clone();
+    bad[57..61].copy_from_slice(&41u32.to_le_bytes());
+    reseal(&mut bad);
+    assert_eq!(
+        S::decode(&bad).unwrap_err().field(),
+        Some("anticipation_depth")
+    );
+}
+
+/// A state at the edge of what decode accepts (MAX_STEPS steps taken,
+/// positions near their bound, counters as high as time allows) steps on
+/// without overflow and stays finite.
+#[test]
+fn a_state_at_the_step_bound_steps_on() {
+    let mut config = Config::open_road(8);
+    config.params.free_flow_speed = crate::MAX_SPEED;
+    config.params.time_gap = crate::MAX_TIME_GAP;
+    config.params.sigma = crate::MAX_SPEED;
+    config.params.guard = false;
+    config.road = Road::Open {
+        initial_spacing: crate::MAX_EXTENT / 8.0,
+    };
+    let mut sim = S::new(&config, 5, 0).unwrap();
+    sim.run(3);
+    let n = sim.vehicles() as u64;
+    let shift = 0.999 * crate::MAX_STEPS as f64 * crate::MAX_SPEED * crate::MAX_TIME_GAP;
+    for x in sim.position.iter_mut() {
+        *x += shift;
+    }
+    sim.leader_position += shift;
+    sim.steps = crate::MAX_STEPS;
+    let m = &mut sim.metrics;
+    m.vehicle_steps = crate::MAX_STEPS * n;
+    m.guard_activations = m.vehicle_steps;
+    m.stopped_vehicle_steps = m.vehicle_steps;
+    m.overlaps = m.vehicle_steps + n;
+    m.window_count = crate::MAX_STEPS + 1;
+    sim.refresh();
+    let mut restored = S::decode(&encoded(&sim)).unwrap();
+    for _ in 0..1000 {
+        restored.step();
+    }
+    assert!(
+        restored
+            .positions()
+            .iter()
+            .all(|x| x.is_finite() && *x > shift)
+    );
+    assert!(restored.metrics().speed_std(0).is_finite());
+    assert_eq!(
+        restored.metrics().vehicle_steps(),
+        (crate::MAX_STEPS + 1000) * n
+    );
 }
 
 #[test]
