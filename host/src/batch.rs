@@ -10,12 +10,16 @@
 //! bit-identical for any thread count and any completion order, and a
 //! resumed batch is bit-identical to an uninterrupted one.
 //!
-//! Jobs are ordered run-major (run 0 of every arm, then run 1, ...), so an
-//! interrupted batch has its arms equally advanced.
+//! Jobs are units (arm index, run index), ordered run-major (run 0 of every
+//! arm, then run 1, ...), so an interrupted batch has its arms equally
+//! advanced. A shard (`mc --shard I/N`) is the same batch run on one
+//! contiguous block of units ([`run_units`]); `stopgo merge` reads the
+//! shards' units back from disk and hands them to the same reduction and
+//! writers as an unsharded batch ([`crate::merge`]).
 //!
 //! [`checkpoint`]: crate::checkpoint
 
-use crate::checkpoint::{Checkpoint, Header, fnv1a};
+use crate::checkpoint::{Checkpoint, Header, Identity, Open, Shard};
 use crate::error::Interrupted;
 use crate::plan::{CAPACITY, Plan};
 use crate::simulate::{RunResult, simulate_in};
@@ -24,6 +28,7 @@ use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use std::io::IsTerminal;
+use std::ops::Range;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, PoisonError};
@@ -43,8 +48,15 @@ pub struct BatchOptions<'a> {
     pub checkpoint: Option<&'a Path>,
     /// Continue from the checkpoint instead of starting over.
     pub resume: bool,
+    /// Start over whatever checkpoint is there (`--force`).
+    pub force: bool,
+    /// The share of the batch's units to run.
+    pub shard: Shard,
     /// Set by a Ctrl-C or SIGTERM handler: stop starting runs.
     pub interrupt: Option<&'a AtomicBool>,
+    /// Set by the batch while runs are in flight (and cleared after), so
+    /// that a signal handler knows whether stopping is cooperative.
+    pub in_flight: Option<&'a AtomicBool>,
     /// The command that finishes an interrupted batch (for the message).
     pub resume_hint: &'a str,
     /// Prefix of the progress bar.
@@ -58,7 +70,10 @@ impl Default for BatchOptions<'_> {
             progress: false,
             checkpoint: None,
             resume: false,
+            force: false,
+            shard: Shard::WHOLE,
             interrupt: None,
+            in_flight: None,
             resume_hint: "",
             label: "",
         }
@@ -72,8 +87,24 @@ struct Collector {
     failure: Option<anyhow::Error>,
 }
 
+/// A finished share of a batch: every unit of a range, in unit order.
+#[derive(Debug)]
+pub struct UnitsOutcome {
+    /// The units run, in the batch's run-major unit order.
+    pub units: Range<u64>,
+    /// Their results, `results[u - units.start]` for unit `u`.
+    pub results: Vec<RunResult>,
+    /// Runs read back from the checkpoint rather than simulated now.
+    pub resumed: usize,
+    /// Wall time of the simulation phase.
+    pub elapsed: Duration,
+    /// The checkpoint, still locked: the caller finishes it once the
+    /// outputs are written (dropping it keeps the file).
+    pub checkpoint: Option<Checkpoint>,
+}
+
 /// A finished batch.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Debug)]
 pub struct BatchOutcome {
     /// Results by arm, then run index.
     pub results: Vec<Vec<RunResult>>,
@@ -81,12 +112,19 @@ pub struct BatchOutcome {
     pub resumed: usize,
     /// Wall time of the simulation phase.
     pub elapsed: Duration,
+    /// The checkpoint, still locked (see [`UnitsOutcome::checkpoint`]).
+    pub checkpoint: Option<Checkpoint>,
 }
 
-/// The stopgo build, as recorded in checkpoints and metadata.
+/// The stopgo build, as recorded in checkpoints and metadata: version,
+/// git revision and, for a build from a modified tree, a hash of the
+/// modification (`dirty 0123abcd`).
 pub fn build_id() -> String {
+    let dirty = option_env!("STOPGO_GIT_DIRTY")
+        .filter(|s| !s.is_empty())
+        .map_or(String::new(), |d| format!(", dirty {d}"));
     format!(
-        "stopgo {} ({})",
+        "stopgo {} ({}{dirty})",
         env!("CARGO_PKG_VERSION"),
         git_revision().unwrap_or("unknown revision")
     )
@@ -97,15 +135,34 @@ pub fn git_revision() -> Option<&'static str> {
     option_env!("STOPGO_GIT_REVISION").filter(|s| !s.is_empty())
 }
 
-/// The checkpoint header of `plan`'s batch.
-pub fn checkpoint_header(plan: &Plan) -> Result<Header> {
+/// The identity of `plan`'s batch: its canonical scenario (seed and runs
+/// included), this build and the kernel capacity.
+pub fn batch_identity(plan: &Plan) -> Result<Identity> {
     let scenario = toml::to_string(&plan.scenario).context("serialising the scenario")?;
-    let identity = format!("{scenario}\n{}\ncapacity {CAPACITY}", build_id());
+    Ok(Identity::new(&scenario, &build_id(), CAPACITY))
+}
+
+/// The checkpoint header of `shard` of `plan`'s batch.
+pub fn checkpoint_header(plan: &Plan, shard: Shard) -> Result<Header> {
     Ok(Header {
-        fingerprint: fnv1a(identity.as_bytes()),
-        jobs: plan.arms.len() as u64 * plan.runs,
+        identity: batch_identity(plan)?,
+        units: units(plan),
         curve_len: curve_len(plan) as u32,
+        shard,
     })
+}
+
+/// Units of the batch: one per (arm, run).
+pub fn units(plan: &Plan) -> u64 {
+    plan.arms.len() as u64 * plan.runs
+}
+
+/// The (arm, run) of unit `u`: units are run-major (run 0 of every arm,
+/// then run 1, ...), so any contiguous block of them, such as a shard,
+/// has its arms equally advanced.
+pub fn unit_of(plan: &Plan, u: u64) -> (usize, u64) {
+    let arms = plan.arms.len() as u64;
+    ((u % arms) as usize, u / arms)
 }
 
 /// Length of one run's curve: followers (open road) or states (ring).
@@ -119,41 +176,72 @@ pub fn curve_len(plan: &Plan) -> usize {
 
 /// Runs every (arm, run) of `plan`.
 pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
-    let start = Instant::now();
+    let whole = BatchOptions {
+        shard: Shard::WHOLE,
+        ..*opts
+    };
+    let done = run_units(plan, &whole)?;
+    Ok(BatchOutcome {
+        results: into_arms(plan, done.results),
+        resumed: done.resumed,
+        elapsed: done.elapsed,
+        checkpoint: done.checkpoint,
+    })
+}
+
+/// Every unit of the batch, in unit order, filed by arm then run.
+pub fn into_arms(plan: &Plan, results: Vec<RunResult>) -> Vec<Vec<RunResult>> {
     let arms = plan.arms.len();
-    let total = arms * plan.runs as usize;
+    let mut by_arm: Vec<Vec<RunResult>> = (0..arms)
+        .map(|_| Vec::with_capacity(plan.runs as usize))
+        .collect();
+    for (u, r) in results.into_iter().enumerate() {
+        by_arm[u % arms].push(r);
+    }
+    by_arm
+}
+
+/// Runs the units of `opts.shard` (every unit for [`Shard::WHOLE`]).
+pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
+    let start = Instant::now();
+    let range = opts.shard.units(units(plan));
+    let first = range.start;
+    let total = (range.end - range.start) as usize;
     let mut slots: Vec<Option<RunResult>> = vec![None; total];
     let mut resumed = 0;
     let checkpoint = match opts.checkpoint {
         None => None,
         Some(path) => {
-            let header = checkpoint_header(plan)?;
+            let header = checkpoint_header(plan, opts.shard)?;
+            let open = match (opts.force, opts.resume) {
+                (true, _) => Open::Replace,
+                (false, true) => Open::Resume,
+                (false, false) => Open::Fresh,
+            };
             if opts.resume && !path.exists() {
                 eprintln!(
                     "note: no checkpoint at {}: running the whole batch",
                     path.display()
                 );
             }
-            if opts.resume && path.exists() {
-                let (ck, records) = Checkpoint::resume(path, header)?;
-                for r in records {
-                    let (arm, run) = (r.arm as usize, r.run as usize);
-                    if arm >= arms || run >= plan.runs as usize {
-                        bail!(
-                            "checkpoint {} is corrupt: run {run} of arm {arm} is outside the batch",
-                            path.display()
-                        );
-                    }
-                    let job = run * arms + arm;
-                    if slots[job].is_none() {
-                        slots[job] = Some(r.result);
-                        resumed += 1;
-                    }
+            let (ck, records) = Checkpoint::open(path, &header, open)?;
+            for r in records {
+                let (arm, run) = (r.arm as usize, r.run);
+                let u = run * plan.arms.len() as u64 + arm as u64;
+                if arm >= plan.arms.len() || run >= plan.runs || !range.contains(&u) {
+                    bail!(
+                        "checkpoint {} is corrupt: run {run} of arm {arm} is outside its share \
+                         of the batch",
+                        path.display()
+                    );
                 }
-                Some(ck)
-            } else {
-                Some(Checkpoint::create(path, header)?)
+                let slot = &mut slots[(u - first) as usize];
+                if slot.is_none() {
+                    *slot = Some(r.result);
+                    resumed += 1;
+                }
             }
+            Some(ck)
         }
     };
     let pending: Vec<usize> = (0..total).filter(|&j| slots[j].is_none()).collect();
@@ -191,6 +279,9 @@ pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
         checkpoint,
         failure: None,
     });
+    if let Some(f) = opts.in_flight {
+        f.store(true, Ordering::SeqCst);
+    }
     pool.install(|| {
         // Each worker (each rayon split) reuses one boxed `Sim`.
         pending.par_iter().for_each_init(
@@ -199,7 +290,7 @@ pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
                 if stopping() {
                     return;
                 }
-                let (arm, run) = (job % arms, (job / arms) as u64);
+                let (arm, run) = unit_of(plan, first + job as u64);
                 let result = simulate_in(sim, plan, arm, run, |_| {});
                 let mut guard = collector.lock().unwrap_or_else(PoisonError::into_inner);
                 let c = &mut *guard;
@@ -218,6 +309,9 @@ pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
             },
         );
     });
+    if let Some(f) = opts.in_flight {
+        f.store(false, Ordering::SeqCst);
+    }
     bar.finish_and_clear();
     let Collector {
         slots,
@@ -233,7 +327,9 @@ pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
         return Err(e);
     }
     let completed = slots.iter().filter(|s| s.is_some()).count();
-    if completed < total {
+    // A signal that arrived as the last runs finished still stops the
+    // command here, with everything checkpointed.
+    if completed < total || opts.interrupt.is_some_and(|f| f.load(Ordering::SeqCst)) {
         return Err(Interrupted {
             completed,
             total,
@@ -241,18 +337,12 @@ pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
         }
         .into());
     }
-    let mut results: Vec<Vec<RunResult>> = (0..arms)
-        .map(|_| Vec::with_capacity(plan.runs as usize))
-        .collect();
-    for (job, slot) in slots.into_iter().enumerate() {
-        if let Some(r) = slot {
-            results[job % arms].push(r);
-        }
-    }
-    Ok(BatchOutcome {
-        results,
+    Ok(UnitsOutcome {
+        units: range,
+        results: slots.into_iter().flatten().collect(),
         resumed,
         elapsed: start.elapsed(),
+        checkpoint,
     })
 }
 

@@ -6,9 +6,11 @@
 //! [`crate::plan::Plan`] and checks its output folder, and only then
 //! simulates, so bad input never half-runs.
 
-use crate::batch::{ArmSummary, BatchOptions, BatchOutcome, reduce, run_batch};
+use crate::batch::{ArmSummary, BatchOptions, BatchOutcome, reduce, run_batch, run_units, units};
+use crate::checkpoint::{Shard, read_back};
 use crate::error::InputError;
 use crate::figures::{curve_figures, space_time_figure, speed_over_time_figure, write_figure};
+use crate::outdir::{FolderOf, check_folder, clean_temporaries, default_out};
 use crate::output::{
     curves_csv, metadata, now_utc, prepare_out_dir, runs_csv, trajectories_csv, write_atomic,
     write_metadata,
@@ -26,6 +28,10 @@ use std::time::Instant;
 
 /// Set by the Ctrl-C / SIGTERM handler; batches stop starting runs.
 pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+/// Set by a batch while its runs are in flight: only then does the first
+/// Ctrl-C or SIGTERM wait for them (they are checkpointed); in every other
+/// phase it ends the command at once.
+pub static IN_FLIGHT: AtomicBool = AtomicBool::new(false);
 
 /// stopgo: stop-and-go traffic waves and the intelligent vehicles that damp
 /// them (Newell's car-following model with perception noise).
@@ -60,6 +66,20 @@ pub enum Command {
     /// Each figure as PNG and SVG with its CSV, and summary.md / summary.csv with the
     /// headline numbers.
     Paper(PaperArgs),
+    /// Merges the shard folders of one batch (`mc --shard I/N`) into its outputs.
+    ///
+    /// Checks that every shard belongs to the same batch and that none is missing,
+    /// unfinished or given twice, then writes exactly what `stopgo mc` writes for the
+    /// whole batch: the same CSV and figure bytes, and the same metadata.json except
+    /// the fields that describe the process (argv, threads, started_utc, timings).
+    Merge(MergeArgs),
+    /// Writes (and with --submit, submits) a Slurm array job of shards and its merge.
+    ///
+    /// OUT/slurm/ gets the scenario, array.sh (one `stopgo mc --shard $SLURM_ARRAY_TASK_ID/N`
+    /// per task, into OUT/shards/) and merge.sh (`stopgo merge` into OUT, submitted with
+    /// --dependency=afterok on the array). A failed task leaves a resumable shard; the
+    /// printed resubmit command finishes it.
+    Slurm(crate::slurm::SlurmArgs),
     /// Lists the embedded presets.
     Scenarios,
     /// Shows a scenario (preset or file, with overrides) as TOML to copy and edit.
@@ -105,6 +125,9 @@ pub struct RunArgs {
     /// Output folder (default out/NAME-runK).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Write into a folder that holds other outputs (another scenario's), replacing them.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `stopgo mc`.
@@ -122,6 +145,56 @@ pub struct McArgs {
     /// Finish the interrupted batch whose checkpoint is in the output folder.
     #[arg(long)]
     pub resume: bool,
+    /// Write into a folder that holds other outputs or another batch's checkpoint,
+    /// replacing them.
+    #[arg(long, conflicts_with = "resume")]
+    pub force: bool,
+    /// Compute only shard I of N (0 <= I < N) of the batch's (arm, run) units, into a
+    /// shard folder (default out/NAME-shard-I-of-N) for `stopgo merge`.
+    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+    pub shard: Option<Shard>,
+}
+
+/// `stopgo merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// Output folder of the merged batch.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Write into a folder that holds other outputs, replacing them.
+    #[arg(long)]
+    pub force: bool,
+    /// The shard folders (or glob patterns such as 'out/exp6-shard-*').
+    #[arg(value_name = "SHARD_DIR", required = true)]
+    pub shards: Vec<String>,
+}
+
+/// `I/N` with `0 <= I < N`.
+pub fn parse_shard(text: &str) -> Result<Shard, String> {
+    let bad = || {
+        format!(
+            "`{}` is invalid: allowed is I/N with whole numbers 0 <= I < N, e.g. 0/4",
+            cut_echo(text)
+        )
+    };
+    let (i, n) = text.split_once('/').ok_or_else(bad)?;
+    let (index, count): (u32, u32) = (
+        i.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if count == 0 || index >= count {
+        return Err(bad());
+    }
+    Ok(Shard { index, count })
+}
+
+/// Echoed input, cut at about 200 characters.
+fn cut_echo(text: &str) -> String {
+    if text.chars().count() <= 200 {
+        text.to_string()
+    } else {
+        format!("{}...", text.chars().take(200).collect::<String>())
+    }
 }
 
 /// `stopgo paper`.
@@ -225,28 +298,30 @@ pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> Res
             e.exit();
         }
     };
+    install_interrupt_handler();
     match cli.command {
         Command::Scenarios => cmd_scenarios(),
         Command::Scenario {
             action: ScenarioAction::Show(args),
         } => cmd_show(&args),
         Command::Run(args) => cmd_run(&args),
-        Command::Mc(args) => {
-            install_interrupt_handler();
-            cmd_mc(&args)
-        }
-        Command::Paper(args) => {
-            install_interrupt_handler();
-            crate::paper::cmd_paper(&args)
-        }
+        Command::Mc(args) => cmd_mc(&args),
+        Command::Merge(args) => crate::merge::cmd_merge(&args),
+        Command::Slurm(args) => crate::slurm::cmd_slurm(&args),
+        Command::Paper(args) => crate::paper::cmd_paper(&args),
     }
 }
 
-/// Ctrl-C and SIGTERM: the first stops the batch after the runs in flight
-/// (they are checkpointed); a second exits at once.
+/// Ctrl-C and SIGTERM, in every phase of every command. While a batch's
+/// runs are in flight, the first stops it after them (they are
+/// checkpointed) and a second exits at once. In any other phase (reading
+/// the scenario, checking folders, writing outputs) the first exits at
+/// once: nothing is lost, since every output is written atomically and a
+/// checkpoint is removed only after the outputs are written.
 fn install_interrupt_handler() {
     let result = ctrlc::set_handler(|| {
-        if INTERRUPTED.swap(true, Ordering::SeqCst) {
+        if !IN_FLIGHT.load(Ordering::SeqCst) || INTERRUPTED.swap(true, Ordering::SeqCst) {
+            eprintln!("\nstopgo: interrupted");
             std::process::exit(crate::error::EXIT_INTERRUPTED);
         }
         eprintln!("\nstopping after the runs in flight (Ctrl-C again to quit now)");
@@ -380,7 +455,7 @@ pub fn write_batch_outputs(
     Ok((summaries, files))
 }
 
-fn file_names(files: &[PathBuf]) -> Vec<String> {
+pub(crate) fn file_names(files: &[PathBuf]) -> Vec<String> {
     files
         .iter()
         .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
@@ -400,11 +475,13 @@ fn cmd_run(args: &RunArgs) -> Result<()> {
         )
         .into());
     }
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("out/{}-run{k}", plan.scenario.name)));
+    let dir = match &args.out {
+        Some(dir) => dir.clone(),
+        None => default_out("name", &format!("{}-run{k}", plan.scenario.name))?,
+    };
     let dir = prepare_out_dir(&dir)?;
+    clean_temporaries(&dir);
+    check_folder(&dir, &folder_of(&plan, "run")?, args.force)?;
     let ring = plan.is_ring();
     let (results, mut files) = write_run_outputs(
         &plan,
@@ -454,12 +531,26 @@ pub fn checkpoint_path(dir: &Path, prefix: &str) -> PathBuf {
     dir.join(format!(".{prefix}checkpoint.stopgo"))
 }
 
-/// Refuses to overwrite an unfinished batch's checkpoint without `--resume`.
+/// Refuses, before any work, a checkpoint held by a running batch, and an
+/// unfinished batch's checkpoint without `--resume` (the batch checks again
+/// as it takes the file: this only fails early). A file without a complete
+/// header counts as no checkpoint.
 pub fn check_checkpoint(path: &Path, resume: bool) -> Result<()> {
-    if !resume && path.exists() {
+    let Some(found) = read_back(path, false)? else {
+        return Ok(());
+    };
+    if let Some(who) = found.held_by {
+        return Err(InputError::new(format!(
+            "checkpoint {} is held by {who}, a batch still running: allowed is waiting for it \
+             to end (or stopping it, then --resume), or another --out",
+            path.display()
+        ))
+        .into());
+    }
+    if !resume {
         return Err(InputError::new(format!(
             "{} holds the checkpoint of an unfinished batch: allowed is --resume to finish it, \
-             or removing the checkpoint (or choosing another --out) to start over",
+             or --force (or removing the checkpoint, or another --out) to start over",
             path.display()
         ))
         .into());
@@ -467,30 +558,68 @@ pub fn check_checkpoint(path: &Path, resume: bool) -> Result<()> {
     Ok(())
 }
 
+/// What an output folder of `command` for `plan` holds.
+pub fn folder_of(plan: &Plan, command: &str) -> Result<FolderOf> {
+    Ok(FolderOf {
+        command: command.to_string(),
+        scenario_toml: toml::to_string(&plan.scenario).context("scenario as TOML")?,
+    })
+}
+
+/// The file a finished shard keeps in its folder.
+pub const SHARD_FILE: &str = "shard.stopgo";
+
 fn cmd_mc(args: &McArgs) -> Result<()> {
     let started = Instant::now();
     let started_utc = now_utc();
     let plan = load_plan(&args.scenario)?;
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("out/{}", plan.scenario.name)));
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
+    if u64::from(shard.count) > units(&plan) {
+        return Err(InputError::field(
+            "--shard",
+            shard,
+            format_args!(
+                "N from 1 to {} (the batch's runs x arms, so that no shard is empty)",
+                units(&plan)
+            ),
+        )
+        .into());
+    }
+    let sharded = args.shard.is_some();
+    let dir = match &args.out {
+        Some(dir) => dir.clone(),
+        None if sharded => default_out(
+            "name",
+            &format!(
+                "{}-shard-{}-of-{}",
+                plan.scenario.name, shard.index, shard.count
+            ),
+        )?,
+        None => default_out("name", &plan.scenario.name)?,
+    };
     let dir = prepare_out_dir(&dir)?;
+    clean_temporaries(&dir);
+    let command = if sharded {
+        format!("mc --shard {shard}")
+    } else {
+        "mc".to_string()
+    };
+    check_folder(&dir, &folder_of(&plan, &command)?, args.force)?;
     let ck = checkpoint_path(&dir, "");
-    check_checkpoint(&ck, args.resume)?;
     let threads = thread_count(args.threads);
     let hint = resume_hint();
-    let outcome = run_batch(
-        &plan,
-        &command_line_batch(&plan, threads, &ck, args.resume, &hint),
-    )?;
+    let opts = BatchOptions {
+        force: args.force,
+        shard,
+        ..command_line_batch(&plan, threads, &ck, args.resume, &hint)
+    };
+    if sharded {
+        return shard_mc(&plan, &dir, &opts, started, &started_utc);
+    }
+    let outcome = run_batch(&plan, &opts)?;
     let write_start = Instant::now();
     let (summaries, files) = write_batch_outputs(&plan, &dir, "", &outcome)?;
-    let mut meta = metadata(&plan, "mc")?;
-    meta["threads"] = threads.into();
-    meta["resumed_runs"] = outcome.resumed.into();
-    meta["files"] = file_names(&files).into();
-    meta["started_utc"] = started_utc.into();
+    let mut meta = batch_metadata(&plan, threads, outcome.resumed, &files, &started_utc)?;
     let simulated = (plan.vehicle_steps() as f64)
         * (1.0 - outcome.resumed as f64 / (plan.arms.len() as f64 * plan.runs as f64));
     meta["timings"] = serde_json::json!({
@@ -501,12 +630,86 @@ fn cmd_mc(args: &McArgs) -> Result<()> {
         "vehicle_steps_per_second": simulated / outcome.elapsed.as_secs_f64(),
     });
     write_metadata(&dir, &meta)?;
-    std::fs::remove_file(&ck)
-        .with_context(|| format!("removing the finished checkpoint {}", ck.display()))?;
+    if let Some(ck) = outcome.checkpoint {
+        ck.finish()?;
+    }
     print_headlines(&plan, &summaries);
     println!(
         "{} runs in {:.2} s on {threads} thread(s); wrote {}",
         plan.arms.len() as u64 * plan.runs,
+        outcome.elapsed.as_secs_f64(),
+        dir.display()
+    );
+    Ok(())
+}
+
+/// `metadata.json` of a whole batch, as `mc` and `merge` write it (the
+/// caller adds `timings`). Only `argv`, `threads`, `resumed_runs`,
+/// `started_utc` and `timings` describe the process rather than the batch.
+pub fn batch_metadata(
+    plan: &Plan,
+    threads: usize,
+    resumed: usize,
+    files: &[PathBuf],
+    started_utc: &str,
+) -> Result<serde_json::Value> {
+    let mut meta = metadata(plan, "mc")?;
+    meta["threads"] = threads.into();
+    meta["resumed_runs"] = resumed.into();
+    meta["files"] = file_names(files).into();
+    meta["started_utc"] = started_utc.into();
+    Ok(meta)
+}
+
+/// `mc --shard I/N`: runs the shard's units and keeps their records as
+/// `shard.stopgo` (the finished checkpoint), with a `metadata.json` that
+/// names the batch and the shard.
+fn shard_mc(
+    plan: &Plan,
+    dir: &Path,
+    opts: &BatchOptions<'_>,
+    started: Instant,
+    started_utc: &str,
+) -> Result<()> {
+    let shard = opts.shard;
+    let done = dir.join(SHARD_FILE);
+    let identity = crate::batch::batch_identity(plan)?;
+    if opts.resume
+        && let Some(found) = read_back(&done, false)?
+        && found.header.identity == identity
+        && found.header.shard == shard
+        && opts.checkpoint.is_some_and(|ck| !ck.exists())
+    {
+        println!(
+            "shard {shard} of batch {:016x} is already complete in {}",
+            identity.hash(),
+            dir.display()
+        );
+        return Ok(());
+    }
+    let outcome = run_units(plan, opts)?;
+    let mut meta = metadata(plan, "mc")?;
+    meta["shard"] = shard.to_string().into();
+    meta["batch"] = format!("{:016x}", identity.hash()).into();
+    meta["units"] = serde_json::json!([outcome.units.start, outcome.units.end]);
+    meta["threads"] = opts.threads.into();
+    meta["resumed_runs"] = outcome.resumed.into();
+    meta["files"] = vec![SHARD_FILE].into();
+    meta["started_utc"] = started_utc.into();
+    meta["timings"] = serde_json::json!({
+        "simulate_seconds": outcome.elapsed.as_secs_f64(),
+        "wall_seconds": started.elapsed().as_secs_f64(),
+    });
+    write_metadata(dir, &meta)?;
+    if let Some(ck) = outcome.checkpoint {
+        ck.keep_as(&done)?;
+    }
+    println!(
+        "shard {shard}: {} of {} runs (units {} to {}) in {:.2} s; wrote {}",
+        outcome.units.end - outcome.units.start,
+        units(plan),
+        outcome.units.start,
+        outcome.units.end - 1,
         outcome.elapsed.as_secs_f64(),
         dir.display()
     );
@@ -529,8 +732,10 @@ pub fn command_line_batch<'a>(
         checkpoint: Some(checkpoint),
         resume,
         interrupt: Some(&INTERRUPTED),
+        in_flight: Some(&IN_FLIGHT),
         resume_hint,
         label: &plan.scenario.name,
+        ..BatchOptions::default()
     }
 }
 

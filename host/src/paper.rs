@@ -190,6 +190,8 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
     let mut files: Vec<PathBuf> = Vec::new();
     let mut timings = serde_json::Map::new();
     let mut experiments = Vec::new();
+    // Every batch's checkpoint stays locked until the whole paper is written.
+    let mut checkpoints = Vec::new();
     for (i, plan) in plans.iter().enumerate() {
         let experiment = i as u32 + 1;
         let prefix = &prefixes[i];
@@ -203,6 +205,7 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
                     &command_line_batch(plan, threads, &ck, args.resume, &hint),
                 )?;
                 let (summaries, written) = write_batch_outputs(plan, &dir, prefix, &outcome)?;
+                checkpoints.extend(outcome.checkpoint);
                 files.extend(written);
                 summaries.iter().map(|s: &ArmSummary| s.headline).collect()
             }
@@ -255,12 +258,8 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
         "files": names,
     });
     write_metadata(&dir, &meta)?;
-    for p in &prefixes {
-        let ck = checkpoint_path(&dir, p);
-        if ck.exists() {
-            std::fs::remove_file(&ck)
-                .with_context(|| format!("removing the finished checkpoint {}", ck.display()))?;
-        }
+    for ck in checkpoints {
+        ck.finish()?;
     }
     print!("{}", summary_markdown(&rows, ""));
     println!(

@@ -393,9 +393,7 @@ seed = 5
 const LONG_RUNS: usize = if cfg!(debug_assertions) { 1500 } else { 5000 };
 
 fn checkpoint_records(out: &Path) -> usize {
-    let len = std::fs::metadata(out.join(".checkpoint.stopgo")).map_or(0, |m| m.len() as usize);
-    // Header 32 bytes; a record is 56 bytes plus 8 per curve point (201 states).
-    len.saturating_sub(32) / (56 + 8 * 201)
+    stopgo_host::checkpoint::count_records(&out.join(".checkpoint.stopgo"))
 }
 
 fn interrupt_mid_batch(

@@ -1,0 +1,470 @@
+//! Shards and merge, and the output-folder and checkpoint safety rules,
+//! through the real binary: 1 to 4 shards merged give the bytes of one
+//! `mc`; mixed, missing, duplicate and unfinished shards are refused
+//! naming which; two writers never share a checkpoint.
+
+mod common;
+
+use common::{STOPGO, assert_same_results, ok, scenario, stopgo};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Two arms on a ring (one curve point per step) with 7 runs: 14 units,
+/// which 3 and 4 shards split unevenly.
+const RING: &str = r#"
+road = "ring"
+ring_length = 300
+vehicles = 12
+kinds = ["HV", "MAV"]
+mpr = 0.25
+horizon = 30
+warmup = 0
+runs = 7
+seed = 41
+"#;
+
+/// Three arms on the open road over two MPRs: two curve figures.
+const OPEN: &str = r#"
+road = "open"
+vehicles = 20
+kind = "FCAV"
+mprs = [0.1, 0.2]
+horizon = 45
+warmup = 15
+runs = 5
+seed = 3
+"#;
+
+/// A batch long enough to be caught running (debug build: several seconds).
+const LONG: &str = r#"
+road = "ring"
+ring_length = 1000
+vehicles = 40
+kinds = ["HV", "MAV"]
+mpr = 0.05
+horizon = 300
+warmup = 0
+runs = 1500
+seed = 5
+"#;
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn stderr_of(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Asserts exit code 2 with every `needle` in the message.
+fn refused(dir: &Path, args: &[&str], needles: &[&str]) -> String {
+    let out = stopgo(dir, args);
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: `{n}` not in: {err}");
+    }
+    err
+}
+
+fn metadata(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("metadata.json")).unwrap()).unwrap()
+}
+
+/// metadata.json without the fields that describe the process.
+fn batch_fields(dir: &Path) -> serde_json::Value {
+    let mut m = metadata(dir);
+    for key in ["argv", "threads", "started_utc", "timings"] {
+        m.as_object_mut().unwrap().remove(key);
+    }
+    m
+}
+
+fn shard_dirs(dir: &Path, file: &str, n: u32, threads: &str) -> Vec<PathBuf> {
+    (0..n)
+        .map(|i| {
+            let out = dir.join(format!("{file}-{n}-shard{i}"));
+            ok(
+                dir,
+                &[
+                    "mc",
+                    file,
+                    "--shard",
+                    &format!("{i}/{n}"),
+                    "--threads",
+                    threads,
+                    "--out",
+                    s(&out),
+                ],
+            );
+            out
+        })
+        .collect()
+}
+
+/// 1, 2, 3 and 4 shards, merged, write the bytes of one `mc`: every CSV and
+/// figure, and metadata.json up to the process fields.
+#[test]
+fn merged_shards_equal_one_mc_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, text) in [("ring", RING), ("open", OPEN)] {
+        let file = scenario(dir.path(), name, text);
+        let f = s(&file);
+        let whole = dir.path().join(format!("{name}-whole"));
+        ok(dir.path(), &["mc", f, "--threads", "2", "--out", s(&whole)]);
+        for n in 1..=4 {
+            let shards = shard_dirs(dir.path(), f, n, if n % 2 == 0 { "1" } else { "2" });
+            let merged = dir.path().join(format!("{name}-merged-{n}"));
+            let mut args = vec!["merge", "--out", s(&merged)];
+            // Reversed order: the merge files runs by unit, not by argument.
+            args.extend(shards.iter().rev().map(|p| s(p)));
+            let said = ok(dir.path(), &args);
+            assert!(said.contains(&format!("merged {n} shard(s)")), "{said}");
+            assert_same_results(&whole, &merged);
+            assert_eq!(
+                batch_fields(&whole),
+                batch_fields(&merged),
+                "{name}, {n} shards"
+            );
+            let pngs = std::fs::read_dir(&merged)
+                .unwrap()
+                .filter(|e| {
+                    e.as_ref()
+                        .unwrap()
+                        .path()
+                        .extension()
+                        .is_some_and(|x| x == "png")
+                })
+                .count();
+            assert!(pngs >= 1, "figures are merged too");
+        }
+    }
+    // A glob pattern names the shards too.
+    let merged = dir.path().join("ring-glob");
+    let pattern = format!("{}-3-shard*", dir.path().join("ring.toml").display());
+    ok(dir.path(), &["merge", "--out", s(&merged), &pattern]);
+    assert_same_results(&dir.path().join("ring-whole"), &merged);
+}
+
+#[test]
+fn mixed_missing_duplicate_and_unfinished_shards_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = scenario(dir.path(), "ring", RING);
+    let f = s(&file);
+    let shards = shard_dirs(dir.path(), f, 3, "1");
+    let out = dir.path().join("merged");
+    let o = s(&out);
+    // Missing.
+    refused(
+        dir.path(),
+        &["merge", "--out", o, s(&shards[0]), s(&shards[2])],
+        &["1/3", "missing"],
+    );
+    // Duplicate.
+    refused(
+        dir.path(),
+        &[
+            "merge",
+            "--out",
+            o,
+            s(&shards[0]),
+            s(&shards[1]),
+            s(&shards[1]),
+            s(&shards[2]),
+        ],
+        &["1/3", "given twice", s(&shards[1])],
+    );
+    // Mixed: shard 1 of another seed's batch.
+    let other = dir.path().join("other-seed");
+    ok(
+        dir.path(),
+        &[
+            "mc",
+            f,
+            "--seed",
+            "42",
+            "--shard",
+            "1/3",
+            "--out",
+            s(&other),
+        ],
+    );
+    refused(
+        dir.path(),
+        &["merge", "--out", o, s(&shards[0]), s(&other), s(&shards[2])],
+        &[
+            "different batches",
+            "seed = 41 in the first, 42 in the second",
+        ],
+    );
+    // Mixed splits.
+    let half = dir.path().join("half");
+    ok(dir.path(), &["mc", f, "--shard", "1/2", "--out", s(&half)]);
+    refused(
+        dir.path(),
+        &["merge", "--out", o, s(&shards[0]), s(&half)],
+        &["split the batch differently", "1/2"],
+    );
+    // Not a shard folder.
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    refused(
+        dir.path(),
+        &["merge", "--out", o, s(&empty)],
+        &["no shard.stopgo", s(&empty)],
+    );
+    assert!(
+        !out.join("curves.csv").exists(),
+        "nothing merged on bad input"
+    );
+    // Out of range.
+    for bad in ["3/3", "0/0", "2/-1", "1", "a/b"] {
+        refused(dir.path(), &["mc", f, "--shard", bad], &[bad]);
+    }
+    refused(
+        dir.path(),
+        &["mc", f, "--shard", "0/15"],
+        &["--shard = 0/15", "1 to 14"],
+    );
+}
+
+/// A shard stopped part-way is refused by the merge, and resumes into the
+/// same bytes.
+#[test]
+fn an_interrupted_shard_resumes_and_merges() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = scenario(dir.path(), "long", LONG);
+    let f = s(&file);
+    let shard0 = dir.path().join("s0");
+    let mut child = spawn(
+        dir.path(),
+        &[
+            "mc",
+            f,
+            "--shard",
+            "0/2",
+            "--threads",
+            "1",
+            "--out",
+            s(&shard0),
+        ],
+    );
+    wait_for_records(&mut child, &shard0, 5);
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    let shard1 = dir.path().join("s1");
+    ok(
+        dir.path(),
+        &["mc", f, "--shard", "1/2", "--out", s(&shard1)],
+    );
+    let out = dir.path().join("merged");
+    refused(
+        dir.path(),
+        &["merge", "--out", s(&out), s(&shard0), s(&shard1)],
+        &["unfinished", "0/2", "--resume"],
+    );
+    ok(
+        dir.path(),
+        &["mc", f, "--shard", "0/2", "--out", s(&shard0), "--resume"],
+    );
+    // Resuming a finished shard does nothing and succeeds.
+    let again = ok(
+        dir.path(),
+        &["mc", f, "--shard", "0/2", "--out", s(&shard0), "--resume"],
+    );
+    assert!(again.contains("already complete"), "{again}");
+    ok(
+        dir.path(),
+        &["merge", "--out", s(&out), s(&shard0), s(&shard1)],
+    );
+    let whole = dir.path().join("whole");
+    ok(dir.path(), &["mc", f, "--out", s(&whole)]);
+    assert_same_results(&whole, &out);
+}
+
+fn spawn(dir: &Path, args: &[&str]) -> Child {
+    Command::new(STOPGO)
+        .args(args)
+        .current_dir(dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn wait_for_records(child: &mut Child, out: &Path, n: usize) {
+    let start = Instant::now();
+    while stopgo_host::checkpoint::count_records(&out.join(".checkpoint.stopgo")) < n {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the batch ended ({status}) before it could be caught running");
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "no progress");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// A second writer, and a --resume, while a batch runs are refused naming
+/// its process; the batch itself is unharmed and finishes.
+#[test]
+fn a_running_batch_owns_its_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = scenario(dir.path(), "long", LONG);
+    let f = s(&file);
+    let out = dir.path().join("out");
+    let mut first = spawn(
+        dir.path(),
+        &[
+            "mc",
+            f,
+            "--runs",
+            "30000",
+            "--threads",
+            "1",
+            "--out",
+            s(&out),
+        ],
+    );
+    wait_for_records(&mut first, &out, 3);
+    let pid = format!("process {}", first.id());
+    refused(
+        dir.path(),
+        &["mc", f, "--out", s(&out)],
+        &[&pid, "still running"],
+    );
+    refused(
+        dir.path(),
+        &["mc", f, "--out", s(&out), "--resume"],
+        &[&pid],
+    );
+    refused(dir.path(), &["mc", f, "--out", s(&out), "--force"], &[&pid]);
+    refused(
+        dir.path(),
+        &["mc", f, "--seed", "9", "--out", s(&out), "--resume"],
+        &[&pid],
+    );
+    // Stop it, then a resume with other arguments names the difference.
+    let _ = Command::new("kill")
+        .args(["-INT", &first.id().to_string()])
+        .status();
+    assert_eq!(first.wait().unwrap().code(), Some(130));
+    refused(
+        dir.path(),
+        &["mc", f, "--runs", "29999", "--out", s(&out), "--resume"],
+        &[
+            "other arguments",
+            "runs = 30000 in the checkpoint, 29999 now",
+        ],
+    );
+    refused(
+        dir.path(),
+        &["mc", f, "--out", s(&out)],
+        &["--resume", "--force"],
+    );
+}
+
+#[test]
+fn empty_checkpoints_count_as_none_and_leftover_temporaries_go() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = scenario(dir.path(), "ring", RING);
+    let f = s(&file);
+    let whole = dir.path().join("whole");
+    ok(dir.path(), &["mc", f, "--out", s(&whole)]);
+    for resume in [false, true] {
+        let out = dir.path().join(format!("empty-{resume}"));
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::write(out.join(".checkpoint.stopgo"), b"").unwrap();
+        // A temporary file of a killed write (pid far beyond any real one).
+        std::fs::write(out.join(".curves.csv.tmp-4194999"), b"half").unwrap();
+        let mut args = vec!["mc", f, "--out", s(&out)];
+        if resume {
+            args.push("--resume");
+        }
+        ok(dir.path(), &args);
+        assert_same_results(&whole, &out);
+    }
+}
+
+#[test]
+fn other_scenarios_folders_need_force_and_names_stay_in_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = scenario(dir.path(), "ring", RING);
+    let f = s(&file);
+    let out = dir.path().join("out");
+    ok(dir.path(), &["mc", f, "--out", s(&out)]);
+    let before = std::fs::read(out.join("runs.csv")).unwrap();
+    // The same scenario again is fine; another needs --force.
+    ok(dir.path(), &["mc", f, "--out", s(&out)]);
+    refused(
+        dir.path(),
+        &["mc", f, "--runs", "3", "--out", s(&out)],
+        &["another scenario", "runs = 7 there, 3 now", "--force"],
+    );
+    refused(
+        dir.path(),
+        &["mc", f, "--runs", "3", "--out", s(&out), "--resume"],
+        &["runs = 7 there, 3 now"],
+    );
+    refused(
+        dir.path(),
+        &["run", f, "--out", s(&out)],
+        &["outputs of `mc`", "--force"],
+    );
+    assert_eq!(
+        std::fs::read(out.join("runs.csv")).unwrap(),
+        before,
+        "nothing lost"
+    );
+    ok(
+        dir.path(),
+        &["mc", f, "--runs", "3", "--out", s(&out), "--force"],
+    );
+    assert_ne!(std::fs::read(out.join("runs.csv")).unwrap(), before);
+    // Names that would escape out/.
+    let dots = scenario(dir.path(), "dots", &format!("{RING}name = \"..\"\n"));
+    refused(dir.path(), &["mc", s(&dots)], &["name = \"..\"", "out/"]);
+    assert!(
+        !dir.path()
+            .join("out")
+            .join("..")
+            .join("curves.csv")
+            .exists()
+    );
+}
+
+/// The first SIGINT or SIGTERM ends the command in any phase, here while
+/// it waits for its scenario on a FIFO.
+#[test]
+#[cfg(unix)]
+fn signals_outside_the_simulation_stop_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    for sig in ["-INT", "-TERM"] {
+        let fifo = dir.path().join(format!("fifo{sig}.toml"));
+        let made = Command::new("mkfifo").arg(&fifo).status().unwrap();
+        assert!(made.success());
+        let mut child = spawn(
+            dir.path(),
+            &["mc", s(&fifo), "--out", s(&dir.path().join("o"))],
+        );
+        std::thread::sleep(Duration::from_millis(300));
+        assert!(child.try_wait().unwrap().is_none(), "blocked on the FIFO");
+        let _ = Command::new("kill")
+            .args([sig, &child.id().to_string()])
+            .status();
+        let start = Instant::now();
+        let status = loop {
+            if let Some(status) = child.try_wait().unwrap() {
+                break status;
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(10),
+                "{sig}: the first signal was swallowed"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        assert_eq!(status.code(), Some(130), "{sig}");
+    }
+}
