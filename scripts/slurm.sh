@@ -33,7 +33,7 @@ work=$(mktemp -d /tmp/stopgo-slurm.XXXXXX)
 node=$(hostname -s)
 cpus=$(nproc)
 mkdir -p "$work"/{state,spool,log,munge}
-chmod 700 "$work/munge"
+chmod 711 "$work/munge"
 
 # munge: its own key, socket and state here, so a system munged is untouched.
 key=$work/munge/munge.key
@@ -114,7 +114,7 @@ fail() {
 
 munged --force --foreground --socket="$socket" --key-file="$key" \
   --pid-file="$work/munge/munged.pid" --seed-file="$work/munge/munge.seed" \
-  --log-file="$work/log/munged.log" &
+  --log-file="$work/log/munged.log" >>"$work/log/munged.out" 2>&1 &
 pids+=($!)
 for _ in $(seq 50); do [ -S "$socket" ] && break; sleep 0.1; done
 [ -S "$socket" ] || fail "munged did not start"

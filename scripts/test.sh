@@ -65,4 +65,5 @@ cargo test --workspace --release
 
 step "FMU build and fmpy tests"
 bash fmu/build.sh
+step "Slurm: a real single-node cluster" && bash scripts/slurm.sh
 "$venv/bin/python" -m pytest -q tests/python

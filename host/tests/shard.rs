@@ -468,3 +468,87 @@ fn signals_outside_the_simulation_stop_at_once() {
         assert_eq!(status.code(), Some(130), "{sig}");
     }
 }
+
+/// Without --submit, `stopgo slurm` writes the array and merge scripts and
+/// prints the sbatch commands; bad shard counts and options exit 2.
+#[test]
+fn slurm_writes_an_array_script_and_a_dependent_merge() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = scenario(dir.path(), "ring", RING);
+    let f = s(&file);
+    let out = dir.path().join("cluster");
+    let said = ok(
+        dir.path(),
+        &[
+            "slurm",
+            f,
+            "--shards",
+            "4",
+            "--out",
+            s(&out),
+            "--partition",
+            "short",
+            "--time",
+            "1:00:00",
+            "--cpus-per-task",
+            "3",
+        ],
+    );
+    assert!(said.contains("sbatch --parsable"), "{said}");
+    assert!(said.contains("--dependency=afterok:"), "{said}");
+    let array = std::fs::read_to_string(out.join("slurm/array.sh")).unwrap();
+    for want in [
+        "#SBATCH --array=0-3\n",
+        "#SBATCH --cpus-per-task=3\n",
+        "#SBATCH --partition=short\n",
+        "#SBATCH --time=1:00:00\n",
+        "--shard \"$i/4\" --threads 3",
+        "--resume",
+        "resubmit.sh",
+    ] {
+        assert!(array.contains(want), "`{want}` not in array.sh:\n{array}");
+    }
+    let merge = std::fs::read_to_string(out.join("slurm/merge.sh")).unwrap();
+    assert!(merge.contains(" merge --out "), "{merge}");
+    // The scenario the tasks read is the same batch: a task run by hand
+    // (as the array would) merges into the bytes of one mc.
+    let scenario_file = out.join("slurm/scenario.toml");
+    for i in 0..4 {
+        ok(
+            dir.path(),
+            &[
+                "mc",
+                s(&scenario_file),
+                "--shard",
+                &format!("{i}/4"),
+                "--out",
+                s(&out.join("shards").join(i.to_string())),
+                "--resume",
+            ],
+        );
+    }
+    let pattern = format!("{}/*", out.join("shards").display());
+    ok(dir.path(), &["merge", "--out", s(&out), &pattern]);
+    let whole = dir.path().join("whole");
+    ok(dir.path(), &["mc", f, "--out", s(&whole)]);
+    assert_same_results(&whole, &out);
+    refused(
+        dir.path(),
+        &["slurm", f, "--shards", "15", "--out", s(&out)],
+        &["--shards = 15", "1 to 14"],
+    );
+    refused(
+        dir.path(),
+        &[
+            "slurm",
+            f,
+            "--shards",
+            "2",
+            "--out",
+            s(&out),
+            "--partition",
+            "a b",
+        ],
+        &["--partition"],
+    );
+}
