@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use stopgo_host::plot::{Colouring, LineChart, Series, SpaceTime, Track, line_chart, space_time};
+use stopgo_host::plot::{
+    Colouring, LineChart, Series, SpaceTime, Track, kind_colour, line_chart, space_time,
+};
 use stopgo_kernel::{Config, Placement, Sim, VehicleKind};
 
 const STEPS: usize = 2400;
@@ -21,6 +23,7 @@ fn tracks(config: &Config<'_>, seed: u64) -> Result<Vec<Track>> {
         .iter()
         .map(|k| Track {
             highlighted: *k != VehicleKind::Hv,
+            colour: Some(kind_colour(*k)),
             ..Track::default()
         })
         .collect();
@@ -70,6 +73,9 @@ fn main() -> Result<()> {
             tracks: &open,
             colouring: Colouring::BySpeed { max_speed: 25.0 },
             ring_length: None,
+            highlight_label: "intelligent vehicle",
+            fronts: &[],
+            front_label: "",
         })
     })?;
     save(&out, "open_by_speed", &figure)?;
@@ -86,6 +92,9 @@ fn main() -> Result<()> {
             tracks: &small_ring,
             colouring: Colouring::ByKind,
             ring_length: Some(2500.0),
+            highlight_label: "intelligent vehicle",
+            fronts: &[],
+            front_label: "",
         })
     })?;
     save(&out, "ring_by_kind", &figure)?;
@@ -101,6 +110,7 @@ fn main() -> Result<()> {
                 position: t.position[from..].to_vec(),
                 speed: t.speed[from..].to_vec(),
                 highlighted: t.highlighted,
+                colour: t.colour,
             }
         })
         .collect();
@@ -110,6 +120,9 @@ fn main() -> Result<()> {
             tracks: &window,
             colouring: Colouring::BySpeed { max_speed: 25.0 },
             ring_length: Some(2500.0),
+            highlight_label: "intelligent vehicle",
+            fronts: &[],
+            front_label: "",
         })
     })?;
     save(&out, "ring_window_by_speed", &figure)?;
@@ -125,6 +138,9 @@ fn main() -> Result<()> {
             tracks: &big_ring,
             colouring: Colouring::BySpeed { max_speed: 25.0 },
             ring_length: Some(6000.0),
+            highlight_label: "intelligent vehicle",
+            fronts: &[],
+            front_label: "",
         })
     })?;
     save(&out, "ring_by_speed", &figure)?;
@@ -166,6 +182,8 @@ fn main() -> Result<()> {
                 mean.iter().zip(&half).map(|(m, h)| m - h).collect(),
                 mean.iter().zip(&half).map(|(m, h)| m + h).collect(),
             )),
+            colour: Some(kind_colour(kind)),
+            ..Series::default()
         });
     }
     let figure = timed("line chart 3 x 2400 with bands", || {
@@ -174,6 +192,7 @@ fn main() -> Result<()> {
             x_label: "time (s)",
             y_label: "speed standard deviation (m/s)",
             series: &series,
+            y_range: None,
         })
     })?;
     save(&out, "spread_over_time", &figure)?;

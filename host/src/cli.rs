@@ -10,14 +10,14 @@ use crate::batch::{ArmSummary, BatchOptions, BatchOutcome, reduce, run_batch};
 use crate::error::InputError;
 use crate::figures::{curve_figures, space_time_figure, speed_over_time_figure, write_figure};
 use crate::output::{
-    curves_csv, metadata, now_utc, prepare_out_dir, runs_csv, trajectories_csv, write_atomic,
+    TrajectoryCsvWriter, curves_csv, metadata, now_utc, prepare_out_dir, runs_csv, write_atomic,
     write_metadata,
 };
 use crate::plan::Plan;
 use crate::plot::Colouring;
 use crate::presets;
 use crate::scenario::{Scenario, parse_key_value, parse_seed};
-use crate::simulate::{RunResult, record};
+use crate::simulate::{RunResult, record_streaming};
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -105,6 +105,10 @@ pub struct RunArgs {
     /// Output folder (default out/NAME-runK).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Writes the run even when its estimated output exceeds the limit
+    /// (500 MB; the estimate and the limit are printed when refused).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `stopgo mc`.
@@ -291,6 +295,13 @@ pub struct RunFigures {
     pub speed_over_time: bool,
 }
 
+impl RunFigures {
+    /// How many figures each arm gets.
+    pub fn count(self) -> u64 {
+        u64::from(self.by_speed) + u64::from(self.by_kind) + u64::from(self.speed_over_time)
+    }
+}
+
 /// Runs run `run` of every arm of `plan`, writing trajectories and figures
 /// named `{prefix}trajectories{suffix}.csv` and so on into `dir`. Returns
 /// the results by arm and the files written.
@@ -305,17 +316,15 @@ pub fn write_run_outputs(
     let mut files = Vec::new();
     let n = plan.vehicles;
     for arm in 0..plan.arms.len() {
-        let (result, traj) = record(plan, arm, run)?;
-        let label = plan.arms[arm].label(n);
         let suffix = if plan.arms.len() == 1 {
             String::new()
         } else {
             format!("_{}", plan.arms[arm].file_label(n))
         };
         let csv = dir.join(format!("{prefix}trajectories{suffix}.csv"));
-        write_atomic(&csv, &trajectories_csv(&traj))?;
+        let (result, traj) = record_streaming(plan, arm, run, TrajectoryCsvWriter::create(&csv)?)?;
         files.push(csv);
-        let title = format!("{}: {label}, run {run}", plan.scenario.name);
+        let title = crate::figures::run_title(plan, arm, run);
         if figures.by_speed {
             let fig = space_time_figure(
                 plan,
@@ -324,6 +333,8 @@ pub fn write_run_outputs(
                 Colouring::BySpeed {
                     max_speed: plan.params.free_flow_speed,
                 },
+                &[],
+                "",
             )?;
             files.extend(write_figure(
                 dir,
@@ -332,7 +343,7 @@ pub fn write_run_outputs(
             )?);
         }
         if figures.by_kind {
-            let fig = space_time_figure(plan, &title, &traj, Colouring::ByKind)?;
+            let fig = space_time_figure(plan, &title, &traj, Colouring::ByKind, &[], "")?;
             files.extend(write_figure(
                 dir,
                 &format!("{prefix}space_time_by_kind{suffix}"),
@@ -340,7 +351,7 @@ pub fn write_run_outputs(
             )?);
         }
         if figures.speed_over_time {
-            let fig = speed_over_time_figure(&title, &traj)?;
+            let fig = speed_over_time_figure(plan, &title, &traj)?;
             files.extend(write_figure(
                 dir,
                 &format!("{prefix}speed_over_time{suffix}"),
@@ -368,12 +379,7 @@ pub fn write_batch_outputs(
     let runs = dir.join(format!("{prefix}runs.csv"));
     write_atomic(&runs, &runs_csv(plan, &outcome.results, 0))?;
     files.push(runs);
-    let what = if plan.is_ring() {
-        "cross-vehicle speed std over time"
-    } else {
-        "speed std per follower"
-    };
-    let title = format!("{}: {what}", plan.scenario.name);
+    let title = crate::figures::batch_title(plan);
     for (suffix, fig) in curve_figures(plan, &title, &summaries)? {
         files.extend(write_figure(dir, &format!("{prefix}curves{suffix}"), &fig)?);
     }
@@ -400,23 +406,19 @@ fn cmd_run(args: &RunArgs) -> Result<()> {
         )
         .into());
     }
+    let ring = plan.is_ring();
+    let figures = RunFigures {
+        by_speed: true,
+        by_kind: ring,
+        speed_over_time: ring,
+    };
+    crate::simulate::check_run_output_size(&plan, figures.count(), args.force)?;
     let dir = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("out/{}-run{k}", plan.scenario.name)));
     let dir = prepare_out_dir(&dir)?;
-    let ring = plan.is_ring();
-    let (results, mut files) = write_run_outputs(
-        &plan,
-        &dir,
-        "",
-        k,
-        RunFigures {
-            by_speed: true,
-            by_kind: ring,
-            speed_over_time: ring,
-        },
-    )?;
+    let (results, mut files) = write_run_outputs(&plan, &dir, "", k, figures)?;
     let simulated = started.elapsed();
     let runs_path = dir.join("runs.csv");
     write_atomic(&runs_path, &runs_csv(&plan, &results, k))?;

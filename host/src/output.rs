@@ -38,24 +38,128 @@ pub fn float(v: f64) -> String {
     }
 }
 
+/// Header row of the trajectory table.
+pub const TRAJECTORIES_HEADER: &str = "time,vehicle,kind,position,speed\n";
+
+/// Appends one row of the trajectory table: the one format of
+/// [`trajectories_csv`] and [`TrajectoryCsvWriter`].
+pub fn trajectory_row(
+    out: &mut String,
+    time: f64,
+    vehicle: usize,
+    kind: &str,
+    position: f64,
+    speed: f64,
+) {
+    let _ = writeln!(out, "{time:?},{vehicle},{kind},{position:?},{speed:?}");
+}
+
 /// Trajectory table: `time,vehicle,kind,position,speed`, one row per
 /// vehicle per recorded state, in time then vehicle order.
 pub fn trajectories_csv(traj: &Trajectory) -> Vec<u8> {
     let mut out = String::with_capacity(48 * traj.time.len() * traj.vehicles.len() + 64);
-    out.push_str("time,vehicle,kind,position,speed\n");
+    out.push_str(TRAJECTORIES_HEADER);
     for (t, &time) in traj.time.iter().enumerate() {
         for v in &traj.vehicles {
-            let _ = writeln!(
-                out,
-                "{time:?},{},{},{:?},{:?}",
+            trajectory_row(
+                &mut out,
+                time,
                 v.index,
                 v.kind_name(),
                 v.position[t],
-                v.speed[t]
+                v.speed[t],
             );
         }
     }
     out.into_bytes()
+}
+
+/// The trajectory table written as the run goes, state by state, instead of
+/// held in memory: the same bytes as [`trajectories_csv`] of the whole
+/// trajectory. Like [`write_atomic`], it writes to a temporary name in the
+/// same folder and renames it over `path` in [`finish`](Self::finish); if
+/// it is dropped unfinished (an error, an interrupted run), the temporary
+/// file is removed and `path` is untouched.
+#[derive(Debug)]
+pub struct TrajectoryCsvWriter {
+    path: PathBuf,
+    tmp: PathBuf,
+    file: Option<std::io::BufWriter<fs::File>>,
+    row: String,
+}
+
+impl TrajectoryCsvWriter {
+    /// Creates the temporary file and writes the header.
+    pub fn create(path: &Path) -> Result<Self> {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+        let file = fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        let mut writer = Self {
+            path: path.to_path_buf(),
+            tmp,
+            file: Some(std::io::BufWriter::with_capacity(1 << 20, file)),
+            row: String::with_capacity(256),
+        };
+        writer.row.push_str(TRAJECTORIES_HEADER);
+        writer.flush_row()?;
+        Ok(writer)
+    }
+
+    fn flush_row(&mut self) -> Result<()> {
+        if let Some(file) = &mut self.file {
+            file.write_all(self.row.as_bytes())
+                .with_context(|| format!("writing {}", self.tmp.display()))?;
+        }
+        self.row.clear();
+        Ok(())
+    }
+
+    /// Writes the rows of one state: `(vehicle, kind, position, speed)` per
+    /// vehicle, in vehicle order.
+    pub fn write_state<'k>(
+        &mut self,
+        time: f64,
+        vehicles: impl IntoIterator<Item = (usize, &'k str, f64, f64)>,
+    ) -> Result<()> {
+        for (vehicle, kind, position, speed) in vehicles {
+            trajectory_row(&mut self.row, time, vehicle, kind, position, speed);
+        }
+        self.flush_row()
+    }
+
+    /// Flushes, fsyncs and renames the table into place.
+    pub fn finish(mut self) -> Result<()> {
+        let Some(file) = self.file.take() else {
+            return Ok(());
+        };
+        let result = (|| -> std::io::Result<()> {
+            let file = file
+                .into_inner()
+                .map_err(std::io::IntoInnerError::into_error)?;
+            file.sync_all()?;
+            fs::rename(&self.tmp, &self.path)?;
+            if let Ok(d) = fs::File::open(self.path.parent().unwrap_or(Path::new("."))) {
+                let _ = d.sync_all();
+            }
+            Ok(())
+        })();
+        if result.is_err() {
+            let _ = fs::remove_file(&self.tmp);
+        }
+        result.with_context(|| format!("writing {}", self.path.display()))
+    }
+}
+
+impl Drop for TrajectoryCsvWriter {
+    fn drop(&mut self) {
+        if self.file.take().is_some() {
+            let _ = fs::remove_file(&self.tmp);
+        }
+    }
 }
 
 fn arm_columns(plan: &Plan, arm: usize) -> String {

@@ -21,9 +21,12 @@ use std::sync::OnceLock;
 
 use anyhow::{Context, Result, anyhow, bail, ensure};
 use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::FontTransform;
+pub use plotters::style::RGBColor;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
+use stopgo_kernel::VehicleKind;
 
 /// Width in pixels of every figure, PNG and SVG alike.
 pub const WIDTH: u32 = 1200;
@@ -42,6 +45,13 @@ pub struct Series {
     /// Optional `(lower, upper)` band around the curve, e.g. a 95 % confidence interval, drawn
     /// as a translucent area in the curve's colour. Both vectors have one value per `x`.
     pub band: Option<(Vec<f64>, Vec<f64>)>,
+    /// The curve's colour, e.g. [`kind_colour`]; `None` takes the next colour of a fixed cycle.
+    pub colour: Option<RGBColor>,
+    /// Draw the curve dashed, so that a curve lying exactly on an earlier one leaves both
+    /// visible.
+    pub dashed: bool,
+    /// Line width in pixels; 0 means the default of 2.
+    pub width: u32,
 }
 
 /// A chart of one or more curves against a common abscissa.
@@ -53,8 +63,11 @@ pub struct LineChart<'a> {
     pub x_label: &'a str,
     /// Description of the vertical axis, with its unit.
     pub y_label: &'a str,
-    /// The curves, drawn in order with a fixed colour cycle.
+    /// The curves, drawn in order.
     pub series: &'a [Series],
+    /// A fixed `(bottom, top)` of the vertical axis, so that the panels of one figure (or the
+    /// figures of one experiment) share it; `None` fits the axis to the data.
+    pub y_range: Option<(f64, f64)>,
 }
 
 /// A rendered figure: the same picture as PNG bytes and as SVG text, both [`WIDTH`] x [`HEIGHT`].
@@ -76,8 +89,21 @@ pub struct Track {
     /// Speeds (m/s) at those times.
     pub speed: Vec<f64>,
     /// Draw this vehicle so that it stands out (an intelligent vehicle among human drivers);
-    /// the legend calls it "intelligent vehicle".
+    /// the legend calls it [`SpaceTime::highlight_label`].
     pub highlighted: bool,
+    /// Colour of a highlighted vehicle in [`Colouring::ByKind`], e.g. [`kind_colour`] of its
+    /// kind; `None` is red.
+    pub colour: Option<RGBColor>,
+}
+
+/// A straight wave front for a [`SpaceTime`] diagram, from `start` to `end`, each a
+/// `(time s, unwrapped position m)` point; on a ring it is drawn wrapped like the trajectories.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Front {
+    /// Where the front starts.
+    pub start: (f64, f64),
+    /// Where it ends.
+    pub end: (f64, f64),
 }
 
 /// How the trajectories of a [`SpaceTime`] diagram are coloured.
@@ -90,7 +116,8 @@ pub enum Colouring {
         /// samples take the top colour.
         max_speed: f64,
     },
-    /// Human-driven vehicles in grey, highlighted vehicles thicker in red on top.
+    /// Human-driven vehicles in grey, highlighted vehicles thicker in their [`Track::colour`]
+    /// on top.
     ByKind,
 }
 
@@ -106,6 +133,13 @@ pub struct SpaceTime<'a> {
     /// `Some(L)` on a ring of length `L` (m): positions are shown modulo `L` and a trajectory is
     /// broken where it wraps, with no line drawn across the plot.
     pub ring_length: Option<f64>,
+    /// Legend entry of the highlighted vehicles, e.g. `"MAV (multi-anticipation automated)"`.
+    pub highlight_label: &'a str,
+    /// Wave fronts drawn over the trajectories (dashed black lines); the legend calls them
+    /// [`SpaceTime::front_label`].
+    pub fronts: &'a [Front],
+    /// Legend entry of the fronts, e.g. `"fitted wave front (-18 km/h)"`.
+    pub front_label: &'a str,
 }
 
 /// Renders a line chart as PNG and SVG.
@@ -116,6 +150,21 @@ pub struct SpaceTime<'a> {
 pub fn line_chart(chart: &LineChart<'_>) -> Result<Figure> {
     let plan = LinePlan::new(chart).with_context(|| format!("line chart {:?}", chart.title))?;
     render(&plan).with_context(|| format!("drawing line chart {:?}", chart.title))
+}
+
+/// Renders line charts stacked under one `title`, each with its own caption (its
+/// [`LineChart::title`]). Give them one [`LineChart::y_range`] to share the vertical axis.
+///
+/// # Errors
+/// No panel, or any error of [`line_chart`] for a panel.
+pub fn line_panels(title: &str, panels: &[LineChart<'_>]) -> Result<Figure> {
+    ensure!(!panels.is_empty(), "figure {title:?} has no panel");
+    let panels = panels
+        .iter()
+        .map(|chart| LinePlan::new(chart).with_context(|| format!("panel {:?}", chart.title)))
+        .collect::<Result<Vec<_>>>()
+        .with_context(|| format!("figure {title:?}"))?;
+    render(&PanelsPlan { title, panels }).with_context(|| format!("drawing figure {title:?}"))
 }
 
 /// Renders a space-time diagram as PNG and SVG.
@@ -208,8 +257,29 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(0xba, 0xb0, 0xac),
 ];
 
+/// The one colour of each vehicle kind, used by every figure (curve charts, space-time diagrams
+/// by kind, `mc` plots): Okabe and Ito's palette, which stays distinguishable for the common
+/// colour-vision deficiencies, with human drivers in a neutral grey.
+pub fn kind_colour(kind: VehicleKind) -> RGBColor {
+    match kind {
+        VehicleKind::Hv => RGBColor(0x99, 0x99, 0x99),
+        VehicleKind::Av => RGBColor(0x00, 0x72, 0xb2),
+        VehicleKind::Mav => RGBColor(0xd5, 0x5e, 0x00),
+        VehicleKind::Pcv => RGBColor(0xe6, 0x9f, 0x00),
+        VehicleKind::Pcav => RGBColor(0xcc, 0x79, 0xa7),
+        VehicleKind::Fcv => RGBColor(0x56, 0xb4, 0xe9),
+        VehicleKind::Fcav => RGBColor(0x00, 0x9e, 0x73),
+    }
+}
+
 /// An axis tick value with no more digits than it needs: `500`, `2.5`, `0.125`.
 fn tick_label(value: &f64) -> String {
+    tick_text(*value)
+}
+
+/// A number for a title or a tick, with at most three decimals and no trailing zeros:
+/// `500`, `2.5`, `0.125`.
+pub fn tick_text(value: f64) -> String {
     let text = format!("{value:.3}");
     let text = text.trim_end_matches('0').trim_end_matches('.');
     if text == "-0" {
@@ -292,6 +362,16 @@ impl<'a> LinePlan<'a> {
         }
         let y_range = padded(y0, y1, 0.05);
         let y_range = if y0 == 0.0 { 0.0..y_range.end } else { y_range };
+        let y_range = match chart.y_range {
+            Some((bottom, top)) => {
+                ensure!(
+                    bottom.is_finite() && top.is_finite() && bottom < top,
+                    "y_range is ({bottom}, {top}); it must be finite and increasing"
+                );
+                bottom..top
+            }
+            None => y_range,
+        };
         let x_range = if x1 > x0 { x0..x1 } else { padded(x0, x1, 0.0) };
         let legend = quietest_corner(chart.series, &x_range, &y_range);
         Ok(Self {
@@ -430,7 +510,36 @@ fn titled_canvas<DB: DrawingBackend>(
 impl Plan for LinePlan<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
         let area = titled_canvas(root, self.chart.title)?;
-        let mut chart = ChartBuilder::on(&area)
+        self.draw_panel(&area)
+    }
+}
+
+/// Several line charts stacked under one title, each with its own caption.
+struct PanelsPlan<'a> {
+    title: &'a str,
+    panels: Vec<LinePlan<'a>>,
+}
+
+impl Plan for PanelsPlan<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let area = titled_canvas(root, self.title)?;
+        let areas = area.split_evenly((self.panels.len(), 1));
+        for (panel, area) in self.panels.iter().zip(&areas) {
+            let inner = area
+                .titled(panel.chart.title, text(AXIS_DESC_SIZE + 2))
+                .map_err(drawing_error)?;
+            panel.draw_panel(&inner)?;
+        }
+        Ok(())
+    }
+}
+
+/// Default line width of a curve, in pixels.
+const LINE_WIDTH: u32 = 2;
+
+impl LinePlan<'_> {
+    fn draw_panel<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<()> {
+        let mut chart = ChartBuilder::on(area)
             .margin(MARGIN)
             .margin_right(2 * MARGIN)
             .x_label_area_size(X_LABEL_AREA)
@@ -450,9 +559,11 @@ impl Plan for LinePlan<'_> {
             .draw()
             .map_err(drawing_error)?;
 
+        let colour =
+            |i: usize, series: &Series| series.colour.unwrap_or(PALETTE[i % PALETTE.len()]);
         // Bands first, so that no band covers another series' curve.
         for (i, series) in self.chart.series.iter().enumerate() {
-            let colour = PALETTE[i % PALETTE.len()];
+            let colour = colour(i, series);
             if let Some((lower, upper)) = &series.band {
                 let outlines = band_outlines(&series.x, lower, upper);
                 chart
@@ -466,19 +577,32 @@ impl Plan for LinePlan<'_> {
         }
         let mut labelled = false;
         for (i, series) in self.chart.series.iter().enumerate() {
-            let colour = PALETTE[i % PALETTE.len()];
-            let style = colour.stroke_width(2);
+            let colour = colour(i, series);
+            let width = if series.width == 0 {
+                LINE_WIDTH
+            } else {
+                series.width
+            };
+            let style = colour.stroke_width(width);
+            let dashed = series.dashed;
             for (k, stretch) in thin_curve(&series.x, &series.y, &self.x_range)
                 .into_iter()
                 .enumerate()
             {
-                let drawn = chart
-                    .draw_series(std::iter::once(PathElement::new(stretch, style)))
-                    .map_err(drawing_error)?;
+                let drawn = if dashed {
+                    chart.draw_series(std::iter::once(DashedPathElement::new(
+                        stretch, 9, 6, style,
+                    )))
+                } else {
+                    chart.draw_series(std::iter::once(PathElement::new(stretch, style)))
+                }
+                .map_err(drawing_error)?;
                 if k == 0 && !series.label.is_empty() {
                     labelled = true;
                     drawn.label(series.label.as_str()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(3))
+                        let style = colour.stroke_width(width + 1);
+                        let (dash, gap) = if dashed { (7, 4) } else { (24, 0) };
+                        DashedPathElement::new(vec![(x, y), (x + 24, y)], dash, gap, style)
                     });
                 }
             }
@@ -507,7 +631,6 @@ const SPEED_BINS: usize = 20;
 /// A thinned trajectory passes within this many pixels of every sample it replaces: below what
 /// a 1-pixel line on a 1200-pixel figure can show.
 const TOLERANCE_PX: f64 = 0.75;
-const HV_GREY: RGBColor = RGBColor(0x9a, 0x9a, 0x9a);
 const HIGHLIGHT_RED: RGBColor = RGBColor(0xd6, 0x10, 0x10);
 
 /// Red (standing) through yellow to green (free flow), after ColorBrewer's RdYlGn.
@@ -647,24 +770,22 @@ fn track_stretches(track: &Track, ring_length: Option<f64>) -> Vec<Vec<Sample>> 
 }
 
 /// Thins a stretch (keeping its ends) so that the drawn line stays within [`TOLERANCE_PX`] of
-/// every sample, and gives each kept segment the mean speed of the samples it replaces.
+/// every sample; returns the kept points as `(time, displayed position)`.
 ///
 /// This is the sleeve (angular window) simplification: from the last kept point, every later
 /// sample narrows the range of directions a straight segment may take to pass within the
 /// tolerance of it; when a sample's own direction falls outside the range, the previous sample
-/// is kept and becomes the new origin. A trajectory is straight while the speed holds, so a lap at steady speed costs two
-/// points whatever its number of samples, and a wave costs a point per visible bend. One pass,
-/// O(1) per sample.
-fn thin_stretch(stretch: &[Sample], to_pixel: impl Fn(f64, f64) -> (f64, f64)) -> Vec<Sample> {
+/// is kept and becomes the new origin. A trajectory is straight while the speed holds, so a lap
+/// at steady speed costs two points whatever its number of samples, and a wave costs a point per
+/// visible bend. One pass, O(1) per sample.
+fn thin_stretch(stretch: &[Sample], to_pixel: impl Fn(f64, f64) -> (f64, f64)) -> Vec<(f64, f64)> {
     let Some(&first) = stretch.first() else {
         return Vec::new();
     };
-    let mut kept = vec![first];
+    let mut kept = vec![(first.0, first.1)];
     let mut origin = to_pixel(first.0, first.1);
     // Window of directions (radians) from the origin that pass near every sample so far.
     let (mut low, mut high) = (f64::NEG_INFINITY, f64::INFINITY);
-    // Speeds of the samples after the last kept point, up to and including the previous one.
-    let (mut speed_sum, mut count) = (0.0, 0usize);
     // The window after `p`, or `None` when the segment from the origin straight to `p` would
     // pass farther than the tolerance from an earlier sample. Samples within the tolerance of
     // the origin constrain nothing: every segment from the origin passes near them.
@@ -690,33 +811,76 @@ fn thin_stretch(stretch: &[Sample], to_pixel: impl Fn(f64, f64) -> (f64, f64)) -
         } else {
             // No segment from the origin reaches this sample: keep the previous one.
             let previous = stretch[i - 1];
-            kept.push((previous.0, previous.1, speed_sum / count as f64));
+            kept.push((previous.0, previous.1));
             origin = to_pixel(previous.0, previous.1);
             (low, high) = narrow(origin, p, open.0, open.1).unwrap_or(open);
-            (speed_sum, count) = (0.0, 0);
         }
-        speed_sum += sample.2;
-        count += 1;
     }
-    if count > 0 {
+    if stretch.len() > 1 {
         let last = stretch[stretch.len() - 1];
-        kept.push((last.0, last.1, speed_sum / count as f64));
+        kept.push((last.0, last.1));
     }
     kept
 }
 
-/// Cuts a thinned stretch into polylines of one speed colour each.
-fn colour_runs(thinned: &[Sample], max_speed: f64) -> Vec<(usize, Vec<(f64, f64)>)> {
-    let mut runs: Vec<(usize, Vec<(f64, f64)>)> = Vec::new();
-    for pair in thinned.windows(2) {
-        let (start, end) = (pair[0], pair[1]);
-        let bin = speed_bin(end.2, max_speed);
-        match runs.last_mut() {
-            Some((b, points)) if *b == bin => points.push((end.0, end.1)),
-            _ => runs.push((bin, vec![(start.0, start.1), (end.0, end.1)])),
+/// Cuts a stretch into polylines of one speed colour each, then thins each polyline on its own.
+///
+/// A segment takes the colour of the speed of the sample it ends at (the speed the vehicle drove
+/// it at, since `x(t + tau) = x(t) + tau v(t + tau)`). A polyline holds the consecutive segments
+/// of one colour bin and starts where the previous one ends, so the lines join; thinning within
+/// a bin never replaces a sample by one of another colour, so the colour follows the samples
+/// exactly, and a stretch at steady speed still costs two points. Returns `(bin, points)`.
+fn speed_coloured_runs(
+    stretch: &[Sample],
+    max_speed: f64,
+    to_pixel: impl Fn(f64, f64) -> (f64, f64) + Copy,
+) -> Vec<(usize, Vec<(f64, f64)>)> {
+    let mut runs = Vec::new();
+    let mut start = 0;
+    while start + 1 < stretch.len() {
+        let bin = speed_bin(stretch[start + 1].2, max_speed);
+        let mut end = start + 1;
+        while end + 1 < stretch.len() && speed_bin(stretch[end + 1].2, max_speed) == bin {
+            end += 1;
         }
+        runs.push((bin, thin_stretch(&stretch[start..=end], to_pixel)));
+        start = end;
     }
     runs
+}
+
+/// Cuts a front from `start` to `end` (time, unwrapped position) into pieces that stay within
+/// one lap of a ring of length `ring_length`, each shown modulo the length; on the open road
+/// (`None`) it is one piece.
+fn wrapped_front(front: &Front, ring_length: Option<f64>) -> Vec<[(f64, f64); 2]> {
+    let (a, b) = (front.start, front.end);
+    let Some(length) = ring_length else {
+        return vec![[a, b]];
+    };
+    if !(a.0.is_finite() && a.1.is_finite() && b.0.is_finite() && b.1.is_finite()) {
+        return Vec::new();
+    }
+    // Positions along the front where it crosses a multiple of the ring length.
+    let (lo, hi) = (a.1.min(b.1), a.1.max(b.1));
+    let mut cuts = vec![0.0, 1.0];
+    if hi > lo {
+        let mut k = (lo / length).floor() + 1.0;
+        // At most a few laps: a front that crosses more is not one a reader can follow.
+        while k * length < hi && cuts.len() < 64 {
+            cuts.push((k * length - a.1) / (b.1 - a.1));
+            k += 1.0;
+        }
+    }
+    cuts.sort_by(f64::total_cmp);
+    let at = |u: f64| (a.0 + u * (b.0 - a.0), a.1 + u * (b.1 - a.1));
+    cuts.windows(2)
+        .filter(|w| w[1] > w[0])
+        .map(|w| {
+            let (p, q) = (at(w[0]), at(w[1]));
+            let lap = (at(0.5 * (w[0] + w[1])).1 / length).floor() * length;
+            [(p.0, p.1 - lap), (q.0, q.1 - lap)]
+        })
+        .collect()
 }
 
 impl Plan for SpaceTimePlan<'_> {
@@ -765,13 +929,12 @@ impl Plan for SpaceTimePlan<'_> {
                 f64::from(rows.end) - fy * f64::from(rows.end - rows.start),
             )
         };
-        let thinned_tracks: Vec<Vec<Vec<Sample>>> = self
-            .stretches
-            .iter()
-            .map(|track| track.iter().map(|s| thin_stretch(s, to_pixel)).collect())
-            .collect();
-        let thinned = |track: usize| thinned_tracks[track].iter();
         let tracks = self.chart.tracks;
+        let thinned = |track: usize| {
+            self.stretches[track]
+                .iter()
+                .map(move |s| thin_stretch(s, to_pixel))
+        };
         let plain: Vec<usize> = (0..tracks.len())
             .filter(|&i| !tracks[i].highlighted)
             .collect();
@@ -780,51 +943,78 @@ impl Plan for SpaceTimePlan<'_> {
             .collect();
 
         // Plain vehicles first, highlighted ones on top of them.
-        let highlight_colour = match self.chart.colouring {
+        let by_speed = match self.chart.colouring {
             Colouring::BySpeed { max_speed } => {
-                let mut paths = Vec::new();
-                for &i in &plain {
-                    for stretch in thinned(i) {
-                        for (bin, points) in colour_runs(stretch, max_speed) {
-                            paths.push(PathElement::new(points, bin_colour(bin).stroke_width(1)));
-                        }
-                    }
-                }
+                let paths: Vec<_> = plain
+                    .iter()
+                    .flat_map(|&i| self.stretches[i].iter())
+                    .flat_map(|s| speed_coloured_runs(s, max_speed, to_pixel))
+                    .map(|(bin, points)| PathElement::new(points, bin_colour(bin).stroke_width(1)))
+                    .collect();
                 chart.draw_series(paths).map_err(drawing_error)?;
-                BLACK
+                true
             }
             Colouring::ByKind => {
-                let style = HV_GREY.stroke_width(1);
+                let style = kind_colour(VehicleKind::Hv).stroke_width(1);
                 let paths: Vec<_> = plain
                     .iter()
                     .flat_map(|&i| thinned(i))
-                    .map(|s| {
-                        PathElement::new(s.iter().map(|p| (p.0, p.1)).collect::<Vec<_>>(), style)
-                    })
+                    .map(|s| PathElement::new(s, style))
                     .collect();
                 let drawn = chart.draw_series(paths).map_err(drawing_error)?;
                 if !highlighted.is_empty() && !plain.is_empty() {
                     drawn.label("human-driven vehicle").legend(|(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], HV_GREY.stroke_width(2))
+                        PathElement::new(
+                            vec![(x, y), (x + 24, y)],
+                            kind_colour(VehicleKind::Hv).stroke_width(2),
+                        )
                     });
                 }
-                HIGHLIGHT_RED
+                false
             }
         };
-        if !highlighted.is_empty() {
-            let style = highlight_colour.stroke_width(2);
+        let highlight_colour = |i: usize| {
+            if by_speed {
+                BLACK
+            } else {
+                tracks[i].colour.unwrap_or(HIGHLIGHT_RED)
+            }
+        };
+        let mut legend = false;
+        if let Some(&first) = highlighted.first() {
             let paths: Vec<_> = highlighted
                 .iter()
-                .flat_map(|&i| thinned(i))
-                .map(|s| PathElement::new(s.iter().map(|p| (p.0, p.1)).collect::<Vec<_>>(), style))
+                .flat_map(|&i| thinned(i).map(move |s| (i, s)))
+                .map(|(i, s)| PathElement::new(s, highlight_colour(i).stroke_width(2)))
                 .collect();
+            let colour = highlight_colour(first);
             chart
                 .draw_series(paths)
                 .map_err(drawing_error)?
-                .label("intelligent vehicle")
+                .label(self.chart.highlight_label)
                 .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 24, y)], highlight_colour.stroke_width(3))
+                    PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(3))
                 });
+            legend = true;
+        }
+        if !self.chart.fronts.is_empty() {
+            let style = BLACK.stroke_width(3);
+            let pieces: Vec<_> = self
+                .chart
+                .fronts
+                .iter()
+                .flat_map(|f| wrapped_front(f, self.chart.ring_length))
+                .map(|piece| DashedPathElement::new(piece, 10, 6, style))
+                .collect();
+            let drawn = chart.draw_series(pieces).map_err(drawing_error)?;
+            if !self.chart.front_label.is_empty() {
+                drawn.label(self.chart.front_label).legend(move |(x, y)| {
+                    DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, style)
+                });
+                legend = true;
+            }
+        }
+        if legend {
             chart
                 .configure_series_labels()
                 .position(SeriesLabelPosition::UpperLeft)
@@ -908,6 +1098,7 @@ mod tests {
                     position,
                     speed,
                     highlighted: n % 25 == 3,
+                    colour: None,
                 }
             })
             .collect()
@@ -926,12 +1117,13 @@ mod tests {
                 x: x.clone(),
                 y: y.clone(),
                 band: Some(band),
+                ..Series::default()
             },
             Series {
                 label: "MAV".into(),
                 x,
                 y: y.iter().map(|y| y * 0.5).collect(),
-                band: None,
+                ..Series::default()
             },
         ]
     }
@@ -977,6 +1169,7 @@ mod tests {
             x_label: "vehicle",
             y_label: "m/s",
             series: &series,
+            y_range: None,
         };
         assert_figure_size(&line_chart(&chart).unwrap());
     }
@@ -990,6 +1183,9 @@ mod tests {
                 tracks: &tracks,
                 colouring,
                 ring_length: Some(2500.0),
+                highlight_label: "MAV",
+                fronts: &[],
+                front_label: "",
             };
             assert_figure_size(&space_time(&chart).unwrap());
             let open = SpaceTime {
@@ -1007,6 +1203,7 @@ mod tests {
             x_label: "x",
             y_label: "y",
             series: &[],
+            y_range: None,
         };
         assert!(format!("{:#}", line_chart(&none).unwrap_err()).contains("no series"));
         let empty = [Series {
@@ -1022,7 +1219,7 @@ mod tests {
             label: "nan".into(),
             x: vec![f64::NAN],
             y: vec![1.0],
-            band: None,
+            ..Series::default()
         }];
         let chart = LineChart {
             series: &nan,
@@ -1035,6 +1232,9 @@ mod tests {
             tracks: &[],
             colouring: Colouring::ByKind,
             ring_length: None,
+            highlight_label: "",
+            fronts: &[],
+            front_label: "",
         };
         assert!(format!("{:#}", space_time(&st).unwrap_err()).contains("no tracks"));
         let empty_track = [Track::default()];
@@ -1054,6 +1254,7 @@ mod tests {
             x_label: "x",
             y_label: "y",
             series: &series,
+            y_range: None,
         };
         let message = format!("{:#}", line_chart(&chart).unwrap_err());
         assert!(
@@ -1082,6 +1283,9 @@ mod tests {
             tracks: &tracks,
             colouring: Colouring::ByKind,
             ring_length: None,
+            highlight_label: "",
+            fronts: &[],
+            front_label: "",
         };
         let message = format!("{:#}", space_time(&st).unwrap_err());
         assert!(
@@ -1098,6 +1302,9 @@ mod tests {
             tracks: &tracks,
             colouring: Colouring::BySpeed { max_speed: 0.0 },
             ring_length: None,
+            highlight_label: "",
+            fronts: &[],
+            front_label: "",
         };
         assert!(format!("{:#}", space_time(&bad_speed).unwrap_err()).contains("max_speed"));
         let bad_ring = SpaceTime {
@@ -1115,6 +1322,7 @@ mod tests {
             position: vec![80.0, 90.0, 110.0, 120.0],
             speed: vec![10.0, 10.0, 20.0, 10.0],
             highlighted: false,
+            colour: None,
         };
         let stretches = track_stretches(&track, Some(100.0));
         assert_eq!(stretches.len(), 2);
@@ -1134,16 +1342,13 @@ mod tests {
     }
 
     #[test]
-    fn thinning_keeps_the_ends_the_bends_and_the_mean_speed() {
-        // A straight line at alternating speeds: two points, the mean speed on the segment.
+    fn thinning_keeps_the_ends_and_the_bends() {
+        // A straight line: two points, whatever the speeds.
         let straight: Vec<Sample> = (0..100)
             .map(|k| (f64::from(k), 2.0 * f64::from(k), f64::from(k % 2)))
             .collect();
         let thinned = thin_stretch(&straight, |t, y| (t, y));
-        assert_eq!(thinned.len(), 2, "{thinned:?}");
-        assert_eq!(thinned[0], straight[0]);
-        assert_eq!((thinned[1].0, thinned[1].1), (99.0, 198.0));
-        assert!((thinned[1].2 - 50.0 / 99.0).abs() < 1e-12, "{thinned:?}");
+        assert_eq!(thinned, [(0.0, 0.0), (99.0, 198.0)]);
 
         // Up then flat (a vehicle that stops at t = 50): the corner survives, and every
         // sample lies within the tolerance of the thinned line.
@@ -1156,8 +1361,8 @@ mod tests {
         let thinned = thin_stretch(&corner, |t, y| (t, y));
         assert_eq!(thinned.len(), 3, "{thinned:?}");
         assert!((50.0..=53.0).contains(&thinned[1].0), "{thinned:?}");
-        assert_eq!(thinned[2], (99.0, 50.0, 0.0));
-        let to_segment = |p: (f64, f64), a: Sample, b: Sample| {
+        assert_eq!(thinned[2], (99.0, 50.0));
+        let to_segment = |p: (f64, f64), a: (f64, f64), b: (f64, f64)| {
             let (dx, dy) = (b.0 - a.0, b.1 - a.1);
             let u = (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
             (p.0 - a.0 - u * dx).hypot(p.1 - a.1 - u * dy)
@@ -1172,6 +1377,96 @@ mod tests {
                 "({t}, {y}) is {distance} px off"
             );
         }
+    }
+
+    /// A vehicle whose speed steps through known values: 0-99 s at 24 m/s, 100-199 s at 3 m/s,
+    /// 200-299 s at 13 m/s, 300-399 s at 24 m/s again, sampled every second. Bins of 1.25 m/s.
+    fn stepped_track() -> (Vec<Sample>, [(f64, f64, usize); 4]) {
+        let phases = [
+            (0.0, 100.0, 24.0),
+            (100.0, 200.0, 3.0),
+            (200.0, 300.0, 13.0),
+            (300.0, 400.0, 24.0),
+        ];
+        let mut x = 0.0;
+        let mut samples = vec![(0.0, 0.0, 24.0)];
+        for k in 1..400 {
+            let t = f64::from(k);
+            let v = phases
+                .iter()
+                .find(|p| t > p.0 && t <= p.1)
+                .map_or(24.0, |p| p.2);
+            x += v;
+            samples.push((t, x, v));
+        }
+        let bins = phases.map(|(from, to, v)| (from, to, speed_bin(v, 25.0)));
+        (samples, bins)
+    }
+
+    #[test]
+    fn speed_colouring_follows_the_samples_through_the_thinning() {
+        let (samples, phases) = stepped_track();
+        assert_eq!(
+            phases.map(|p| p.2),
+            [19, 2, 10, 19],
+            "test premise: four distinct bins"
+        );
+        // A pixel per second and per 10 m: every phase is straight, so thinning keeps only ends.
+        let runs = speed_coloured_runs(&samples, 25.0, |t, y| (t, y / 10.0));
+        let bins: Vec<usize> = runs.iter().map(|r| r.0).collect();
+        assert_eq!(bins, [19, 2, 10, 19], "{runs:?}");
+        // Each polyline spans exactly its phase and joins the next one.
+        for ((bin, points), (from, to, expected)) in runs.iter().zip(phases) {
+            assert_eq!(*bin, expected);
+            let first = points.first().unwrap().0;
+            let last = points.last().unwrap().0;
+            assert_eq!((first, last), (from, to.min(399.0)), "{points:?}");
+            assert!(
+                points.len() <= 3,
+                "a straight phase thins to its ends: {points:?}"
+            );
+        }
+        // Every sample's segment lies in a polyline of that sample's own colour.
+        for pair in samples.windows(2) {
+            let (t0, t1, bin) = (pair[0].0, pair[1].0, speed_bin(pair[1].2, 25.0));
+            let owner = runs
+                .iter()
+                .find(|(_, p)| p.first().unwrap().0 <= t0 && t1 <= p.last().unwrap().0);
+            assert_eq!(owner.map(|o| o.0), Some(bin), "segment {t0}-{t1}");
+        }
+    }
+
+    #[test]
+    fn speed_colouring_survives_into_the_svg() {
+        let (samples, phases) = stepped_track();
+        let track = Track {
+            time: samples.iter().map(|s| s.0).collect(),
+            position: samples.iter().map(|s| s.1).collect(),
+            speed: samples.iter().map(|s| s.2).collect(),
+            highlighted: false,
+            colour: None,
+        };
+        let figure = space_time(&SpaceTime {
+            title: "steps",
+            tracks: std::slice::from_ref(&track),
+            colouring: Colouring::BySpeed { max_speed: 25.0 },
+            ring_length: None,
+            highlight_label: "",
+            fronts: &[],
+            front_label: "",
+        })
+        .unwrap();
+        let doc = roxmltree::Document::parse(&figure.svg).unwrap();
+        let hex = |c: RGBColor| format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2);
+        // The trajectory's polylines, in drawing order, with their colours and time extents.
+        let expected: Vec<String> = phases.iter().map(|p| hex(bin_colour(p.2))).collect();
+        let drawn: Vec<String> = doc
+            .descendants()
+            .filter(|n| n.has_tag_name("polyline"))
+            .filter_map(|n| n.attribute("stroke").map(str::to_uppercase))
+            .filter(|c| expected.contains(c))
+            .collect();
+        assert_eq!(drawn, expected, "{}", figure.svg.len());
     }
 
     #[test]

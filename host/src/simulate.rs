@@ -154,45 +154,193 @@ impl VehicleTrack {
     }
 }
 
-/// Runs `run` of `arm` and records its whole trajectory.
+/// Runs `run` of `arm` and records its whole trajectory in memory.
 pub fn record(plan: &Plan, arm: usize, run: u64) -> Result<(RunResult, Trajectory)> {
-    let states = plan.steps as usize + 1;
+    record_into(plan, arm, run, 1, None)
+}
+
+/// Most vehicle-states (one vehicle at one recorded time) that the figures'
+/// copy of a streamed run holds: 2^22, about 70 MB of positions and speeds.
+/// A 1200-pixel space-time diagram cannot show more than a few thousand
+/// states per vehicle anyway.
+pub const FIGURE_STATES: u64 = 1 << 22;
+
+/// The stride of the figures' copy of a run: every `stride`-th state (and
+/// the last) is kept, so that at most about [`FIGURE_STATES`] vehicle-states
+/// are held. 1 (every state) for every run up to that size, which covers
+/// every preset.
+pub fn figure_stride(plan: &Plan) -> u64 {
+    let vehicles = plan.vehicles as u64 + u64::from(!plan.is_ring());
+    let states = plan.steps + 1;
+    let per_vehicle = (FIGURE_STATES / vehicles).max(2);
+    states.div_ceil(per_vehicle).max(1)
+}
+
+/// Runs `run` of `arm`, streaming every state into `csv` (the trajectory
+/// table, byte for byte what [`trajectories_csv`](crate::output::trajectories_csv)
+/// of the whole run gives) while it runs, and returns, for the figures, a
+/// copy holding every [`figure_stride`]-th state: memory stays bounded
+/// whatever the horizon.
+pub fn record_streaming(
+    plan: &Plan,
+    arm: usize,
+    run: u64,
+    csv: crate::output::TrajectoryCsvWriter,
+) -> Result<(RunResult, Trajectory)> {
+    let mut csv = csv;
+    let out = record_into(plan, arm, run, figure_stride(plan), Some(&mut csv))?;
+    csv.finish()?;
+    Ok(out)
+}
+
+/// [`record`] with a stride for the in-memory copy and an optional table
+/// written at every state.
+fn record_into(
+    plan: &Plan,
+    arm: usize,
+    run: u64,
+    stride: u64,
+    mut csv: Option<&mut crate::output::TrajectoryCsvWriter>,
+) -> Result<(RunResult, Trajectory)> {
+    let kept = usize::try_from(plan.steps / stride + 2).unwrap_or(usize::MAX);
     let open = !plan.is_ring();
     let mut traj = Trajectory {
-        time: Vec::with_capacity(states),
+        time: Vec::with_capacity(kept),
         vehicles: Vec::new(),
     };
+    let mut state = 0u64;
+    let mut failure = None;
     let result = simulate(plan, arm, run, |sim| {
         if traj.vehicles.is_empty() {
             if open {
                 traj.vehicles.push(VehicleTrack {
                     index: 0,
                     kind: None,
-                    position: Vec::with_capacity(states),
-                    speed: Vec::with_capacity(states),
+                    position: Vec::with_capacity(kept),
+                    speed: Vec::with_capacity(kept),
                 });
             }
             for (slot, &kind) in sim.kinds().iter().enumerate() {
                 traj.vehicles.push(VehicleTrack {
                     index: slot + usize::from(open),
                     kind: Some(kind),
-                    position: Vec::with_capacity(states),
-                    speed: Vec::with_capacity(states),
+                    position: Vec::with_capacity(kept),
+                    speed: Vec::with_capacity(kept),
                 });
             }
         }
-        traj.time.push(sim.time());
-        let mut tracks = traj.vehicles.iter_mut();
-        if open && let Some(leader) = tracks.next() {
-            leader.position.push(sim.leader_position());
-            leader.speed.push(sim.leader_speed());
+        if let Some(csv) = csv.as_deref_mut()
+            && failure.is_none()
+        {
+            let leader = open.then(|| (0, "leader", sim.leader_position(), sim.leader_speed()));
+            let followers = sim
+                .kinds()
+                .iter()
+                .zip(sim.positions())
+                .zip(sim.speeds())
+                .enumerate()
+                .map(|(slot, ((kind, &x), &v))| (slot + usize::from(open), kind.name(), x, v));
+            if let Err(e) = csv.write_state(sim.time(), leader.into_iter().chain(followers)) {
+                failure = Some(e);
+            }
         }
-        for ((track, &x), &v) in tracks.zip(sim.positions()).zip(sim.speeds()) {
-            track.position.push(x);
-            track.speed.push(v);
+        let last = state == plan.steps;
+        if state % stride == 0 || last {
+            traj.time.push(sim.time());
+            let mut tracks = traj.vehicles.iter_mut();
+            if open && let Some(leader) = tracks.next() {
+                leader.position.push(sim.leader_position());
+                leader.speed.push(sim.leader_speed());
+            }
+            for ((track, &x), &v) in tracks.zip(sim.positions()).zip(sim.speeds()) {
+                track.position.push(x);
+                track.speed.push(v);
+            }
         }
+        state += 1;
     })?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
     Ok((result, traj))
+}
+
+/// Bytes a trajectory table of `plan` takes, estimated before the run:
+/// exact for the header, the times (sampled), the vehicle numbers and the
+/// kinds, and [`FLOAT_FIELD_BYTES`] for each position and speed (their
+/// shortest round-trip text, which depends on the values).
+pub fn trajectories_estimate(plan: &Plan) -> u64 {
+    let open = !plan.is_ring();
+    let states = plan.steps + 1;
+    // Time: the mean length of the text of up to 64 evenly spread states.
+    let samples = states.min(64);
+    let time_text: u64 = (0..samples)
+        .map(|i| {
+            let step = if samples > 1 {
+                i * (states - 1) / (samples - 1)
+            } else {
+                0
+            };
+            format!("{:?}", step as f64 * plan.params.time_gap).len() as u64
+        })
+        .sum::<u64>()
+        .div_ceil(samples);
+    let vehicles = plan.vehicles as u64 + u64::from(open);
+    let numbers: u64 = (0..vehicles).map(|v| v.to_string().len() as u64).sum();
+    // Kinds: "HV" for most; the intelligent ones are longer by at most two
+    // characters ("FCAV"), the open road's leader is "leader".
+    let kinds = 2 * plan.vehicles as u64 + if open { 6 } else { 0 };
+    let per_state = vehicles * (time_text + 2 * FLOAT_FIELD_BYTES + 5) + numbers + kinds;
+    crate::output::TRAJECTORIES_HEADER.len() as u64 + states * per_state
+}
+
+/// Bytes allowed for each position or speed field in
+/// [`trajectories_estimate`]: a position's shortest round-trip text is 15
+/// to 19 characters, a speed's up to 18 (`0.0` when stopped).
+pub const FLOAT_FIELD_BYTES: u64 = 18;
+
+/// Bytes allowed for one figure, PNG and SVG together, in
+/// [`run_output_estimate`]: the heaviest seen, a 100-vehicle ring in
+/// stop-and-go coloured by speed, is under 4 MB.
+pub const FIGURE_BYTES: u64 = 4 << 20;
+
+/// Most bytes `stopgo run` writes without `--force`: 500 MB.
+pub const MAX_RUN_OUTPUT_BYTES: u64 = 500_000_000;
+
+/// Refuses (bad input, exit 2) a `stopgo run` whose [`run_output_estimate`]
+/// exceeds [`MAX_RUN_OUTPUT_BYTES`], unless `force`; the message names the
+/// estimate, the limit and the ways out.
+pub fn check_run_output_size(plan: &Plan, figures_per_arm: u64, force: bool) -> Result<()> {
+    let estimate = run_output_estimate(plan, figures_per_arm);
+    if estimate <= MAX_RUN_OUTPUT_BYTES || force {
+        return Ok(());
+    }
+    let states = plan.steps + 1;
+    let vehicles = plan.vehicles + usize::from(!plan.is_ring());
+    Err(crate::error::InputError::new(format!(
+        "stopgo run would write about {} ({} arm(s) x {vehicles} vehicles x {states} states of \
+         trajectories, plus figures), over the limit of {}: allowed is --force to write it \
+         anyway, or fewer arms (--set kinds=[...]), fewer vehicles or a shorter horizon",
+        megabytes(estimate),
+        plan.arms.len(),
+        megabytes(MAX_RUN_OUTPUT_BYTES)
+    ))
+    .into())
+}
+
+/// Bytes in decimal megabytes for messages: `647 MB`.
+fn megabytes(bytes: u64) -> String {
+    format!("{} MB", (bytes as f64 / 1e6).round())
+}
+
+/// What `stopgo run` will write, estimated before it starts: the trajectory
+/// table of every arm plus `figures_per_arm` figures each (the small tables
+/// and metadata are left out).
+pub fn run_output_estimate(plan: &Plan, figures_per_arm: u64) -> u64 {
+    let arms = plan.arms.len() as u64;
+    arms.saturating_mul(
+        trajectories_estimate(plan).saturating_add(figures_per_arm.saturating_mul(FIGURE_BYTES)),
+    )
 }
 
 /// The bare kernel stepping every run of the plan's first arm, with none of
