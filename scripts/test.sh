@@ -65,4 +65,5 @@ cargo test --workspace --release
 
 step "FMU build and fmpy tests"
 bash fmu/build.sh
+bash scripts/cross.sh  # win64 under Wine, aarch64 and s390x under qemu, wasm32 under Node
 "$venv/bin/python" -m pytest -q tests/python
