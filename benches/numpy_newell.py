@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The NumPy peer of stopgo's kernel, for the side-by-side throughput comparison.
 
-A straightforward NumPy implementation of the model of MODEL.md sections 2-5, vectorised over
+A straightforward NumPy implementation of the model of docs/model.md §2-§5, vectorised over
 Monte Carlo runs (state arrays of shape runs x N): the synchronous Newell step with white-noise
 perception error, the speed clamps to [0, u0], the collision guard (on, l_min = 5 m), HV and MAV
 kinds, uniform initial conditions, and random placement of the intelligent vehicles. Each step
@@ -11,7 +11,7 @@ stopgo side does.
 It checks itself before timing anything (the comparison is worth something only if this is the
 same model):
   * open road, all HV, constant-speed leader: the stationary speed std of follower n is
-    sigma * sqrt(2 n) (MODEL.md section 2, "sanity law");
+    sigma * sqrt(2 n) (docs/model.md §2, "sanity law");
   * the all-HV ring develops stop-and-go (the spread grows until speeds saturate in [0, u0]).
 
 It then times the ring workload (default: 200 vehicles on 6 km, 100 runs x 2400 steps) on this
@@ -33,7 +33,7 @@ import time
 
 import numpy as np
 
-# MODEL.md section 2.
+# docs/model.md §2.
 FREE_FLOW_SPEED = 25.0  # u0, m/s
 JAM_SPACING = 7.5  # s_j, m
 TIME_GAP = 1.5  # tau, s; also the step
@@ -117,7 +117,7 @@ class Ring:
 
 
 def open_road_speed_std(runs: int, followers: int, steps: int, warmup: int, seed: int) -> np.ndarray:
-    """All-HV platoon behind a constant-speed leader (MODEL.md section 5: s0 = 22 m).
+    """All-HV platoon behind a constant-speed leader (docs/model.md §5: s0 = 22 m).
 
     Returns, per follower n = 1..N, the mean over runs of the population std of its speed over
     steps [warmup, steps].

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs every study of STUDIES.md (MODEL.md section 9) and summarises them.
+# Runs every study of STUDIES.md (docs/model.md §9) and summarises them.
 #
 #   studies/run.sh                 # build, run all studies, write studies/summary/
 #   THREADS=1 studies/run.sh       # worker threads per batch (default 2)

@@ -15,7 +15,7 @@ and prints the Markdown. Standard library only.
 
 Statistics. Per-arm estimates (mean, 95 % CI) are the CLI's own, read from curves.csv
 (Student's t over runs). Comparisons are paired: run k of every arm and of every study
-file sees the same noise (same seed, same N: MODEL.md section 4) and, with random
+file sees the same noise (same seed, same N: docs/model.md §4) and, with random
 placement, the same placement draw, so for a difference b - a we take the per-run
 differences d_k = b_k - a_k and give mean(d) +- t(0.975, n-1) sd(d)/sqrt(n). A ratio
 mean(b)/mean(a) gets the delta-method interval of a ratio estimator,

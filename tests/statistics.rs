@@ -4,7 +4,7 @@
 use stopgo_kernel::noise::{Stream, standard_normal, stream_rng};
 use stopgo_kernel::{Config, Road, Sim};
 
-/// The sanity law of MODEL.md section 2: behind a constant-speed leader and
+/// The sanity law of docs/model.md §2: behind a constant-speed leader and
 /// away from the speed bounds, follower n's stationary speed std is
 /// `sigma * sqrt(2 n)`.
 ///
@@ -113,7 +113,7 @@ fn normal_sampler_is_standard_normal() {
 }
 
 /// The ring of HVs develops stop-and-go: the spread across vehicles grows
-/// until speeds saturate at 0 (MODEL.md section 2).
+/// until speeds saturate at 0 (docs/model.md §2).
 #[test]
 fn hv_ring_develops_stop_and_go() {
     let config = Config::ring(2500.0, 100);

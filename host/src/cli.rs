@@ -55,7 +55,7 @@ pub enum Command {
     /// curves.png/.svg and metadata.json. Interrupted batches keep a checkpoint;
     /// --resume finishes them with bit-identical output.
     Mc(McArgs),
-    /// Reproduces every experiment of MODEL.md section 8 into one folder.
+    /// Reproduces every experiment of docs/model.md §8 into one folder.
     ///
     /// Each figure as PNG and SVG with its CSV, and summary.md / summary.csv with the
     /// headline numbers.

@@ -1,4 +1,4 @@
-//! `stopgo paper`: every experiment of MODEL.md section 8, on the embedded
+//! `stopgo paper`: every experiment of docs/model.md §8, on the embedded
 //! presets, into one folder.
 //!
 //! Figures are named after the experiment (`fig1_space_time.png`,
@@ -219,7 +219,7 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
         experiments.push(metadata(plan, "paper")?);
     }
     let header = format!(
-        "# stopgo paper: headline numbers\n\nMODEL.md section 8 on the embedded presets \
+        "# stopgo paper: headline numbers\n\ndocs/model.md §8 on the embedded presets \
          (`stopgo scenario show NAME` prints each). Open road: the last follower's speed \
          standard deviation over the measurement window; ring: the cross-vehicle speed standard \
          deviation at the end of the horizon. Means over runs with Student-t 95 % confidence \

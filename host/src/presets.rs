@@ -1,9 +1,9 @@
-//! The embedded scenarios: the six experiments of MODEL.md section 8.
+//! The embedded scenarios: the six experiments of docs/model.md §8.
 //!
 //! Each preset is a TOML file under `host/scenarios/`, compiled into the
 //! binary, so `stopgo paper` needs nothing on disk and `stopgo scenario show
-//! NAME` prints a file to copy. MODEL.md does not state horizons or warm-up;
-//! each file says what it chose and why.
+//! NAME` prints a file to copy. The paper does not state horizons or
+//! warm-ups (docs/model.md §8); each file says what it chose and why.
 
 use crate::scenario::Scenario;
 use anyhow::Result;

@@ -1,7 +1,7 @@
 //! Scenario files: the raw, user-facing description of a simulation or batch.
 //!
 //! A [`Scenario`] is what a TOML file (or an embedded preset) says, field by
-//! field, with every default taken from MODEL.md. It is deliberately loose
+//! field, with every default taken from docs/model.md. It is deliberately loose
 //! (integers are `i64`, road-specific fields are optional) so that a bad
 //! value reaches [`crate::plan`] and is refused there with a message that
 //! names the field, the value and the allowed range, instead of failing
@@ -30,7 +30,7 @@ pub enum RoadKind {
     Ring,
 }
 
-/// Where the intelligent vehicles go (MODEL.md section 6).
+/// Where the intelligent vehicles go (docs/model.md §6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum PlacementKind {
@@ -180,7 +180,7 @@ impl<'de> Deserialize<'de> for Seed {
 }
 
 /// A scenario as written in a TOML file. Every field is optional in the
-/// file; the defaults are MODEL.md's (see [`FIELD_DOCS`] for each).
+/// file; the defaults are those of docs/model.md (see [`FIELD_DOCS`] for each).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scenario {
@@ -244,13 +244,13 @@ pub struct Scenario {
     pub leader_speed: Option<Real>,
 }
 
-/// Default horizon, s (MODEL.md leaves it open): 800 steps, enough for the
+/// Default horizon, s (the paper leaves it open, docs/model.md §8): 800 steps, enough for the
 /// 100-follower platoon's speed fluctuations to become stationary after the
 /// warm-up (follower `n` is stationary after `n` steps).
 pub const DEFAULT_HORIZON: f64 = 1200.0;
 /// Default warm-up, s: 200 steps, twice the default platoon length.
 pub const DEFAULT_WARMUP: f64 = 300.0;
-/// Default ring length, m (experiment 5 of MODEL.md section 8).
+/// Default ring length, m (experiment 5 of docs/model.md §8).
 pub const DEFAULT_RING_LENGTH: f64 = 2500.0;
 
 impl Default for Scenario {
@@ -304,7 +304,7 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ),
     (
         "ring_length",
-        "Ring length L in m (ring only). Default 2500.0 (MODEL.md experiment 5).",
+        "Ring length L in m (ring only). Default 2500.0 (docs/model.md §8, experiment 5).",
     ),
     (
         "initial_spacing",
@@ -428,7 +428,7 @@ impl Scenario {
         let mut out = String::new();
         let _ = writeln!(
             out,
-            "# stopgo scenario. Every field is optional; defaults are MODEL.md's."
+            "# stopgo scenario. Every field is optional; defaults are docs/model.md's."
         );
         let _ = writeln!(out, "# Run it with: stopgo mc FILE.toml   (or stopgo run)");
         for (key, doc) in FIELD_DOCS {

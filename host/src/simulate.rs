@@ -129,7 +129,7 @@ pub fn simulate_in<F: FnMut(&HostSim)>(
 pub struct Trajectory {
     /// Time of each recorded state, s (`steps * tau`).
     pub time: Vec<f64>,
-    /// One track per vehicle, in MODEL.md numbering (open road: the leader
+    /// One track per vehicle, in docs/model.md §1 numbering (open road: the leader
     /// first as vehicle 0, then followers 1..=N; ring: 0..N-1).
     pub vehicles: Vec<VehicleTrack>,
 }
@@ -137,7 +137,7 @@ pub struct Trajectory {
 /// One vehicle of a [`Trajectory`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct VehicleTrack {
-    /// MODEL.md vehicle number.
+    /// docs/model.md §1 vehicle number.
     pub index: usize,
     /// The vehicle's kind; `None` for the open road's exogenous leader.
     pub kind: Option<VehicleKind>,

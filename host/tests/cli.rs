@@ -85,7 +85,7 @@ fn scenarios_lists_every_preset_and_show_round_trips() {
     );
 }
 
-/// The trajectories CSV holds exactly the kernel's bits, in MODEL.md numbering.
+/// The trajectories CSV holds exactly the kernel's bits, in docs/model.md §1 numbering.
 #[test]
 fn run_writes_kernel_trajectories_bit_exactly() {
     let dir = tempfile::tempdir().unwrap();

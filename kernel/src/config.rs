@@ -3,7 +3,7 @@
 //! A [`Config`] is the validated input of [`Sim::new`](crate::Sim::new). The
 //! host builds one from a scenario file, the FMU from its parameters; both
 //! call [`Config::validate`] through `Sim::new`, so no front door can start a
-//! simulation the other would refuse. Defaults are those of MODEL.md.
+//! simulation the other would refuse. Defaults are those of docs/model.md.
 
 use crate::error::{ConfigError, Field};
 use crate::math::{max, min};
@@ -11,7 +11,7 @@ use crate::math::{max, min};
 /// Largest multi-anticipation depth the kernel accepts.
 pub const MAX_ANTICIPATION_DEPTH: usize = 16;
 
-/// The seven vehicle kinds of MODEL.md section 3.
+/// The seven vehicle kinds of docs/model.md §3.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 #[repr(u8)]
 pub enum VehicleKind {
@@ -100,7 +100,7 @@ pub enum GroupAggregation {
     Min = 1,
 }
 
-/// Model parameters, the same for every vehicle (MODEL.md section 2).
+/// Model parameters, the same for every vehicle (docs/model.md §2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
     /// Free-flow speed `u0`, m/s.
@@ -140,7 +140,7 @@ impl Params {
     /// Newell's equilibrium speed-spacing relation `V(s) = min(u0, (s - s_j) / tau)`.
     ///
     /// Not clamped below: a spacing under `s_j` gives a negative value, which
-    /// the step clamps to 0 after the noise is added (MODEL.md section 2).
+    /// the step clamps to 0 after the noise is added (docs/model.md §2).
     #[inline]
     pub fn equilibrium_speed(&self, spacing: f64) -> f64 {
         min(
@@ -179,7 +179,7 @@ impl Default for Road {
     }
 }
 
-/// Where the intelligent vehicles go (MODEL.md section 6).
+/// Where the intelligent vehicles go (docs/model.md §6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Placement<'a> {
     /// Uniform without replacement among all eligible vehicles, from the
@@ -235,7 +235,7 @@ pub struct Config<'a> {
 }
 
 impl Config<'_> {
-    /// The MODEL.md defaults on the open road with `vehicles` followers.
+    /// The docs/model.md defaults on the open road with `vehicles` followers.
     pub fn open_road(vehicles: usize) -> Self {
         Self {
             vehicles,
@@ -243,7 +243,7 @@ impl Config<'_> {
         }
     }
 
-    /// The MODEL.md defaults on a ring of `length` m with `vehicles` vehicles.
+    /// The docs/model.md defaults on a ring of `length` m with `vehicles` vehicles.
     pub fn ring(length: f64, vehicles: usize) -> Self {
         Self {
             road: Road::Ring { length },

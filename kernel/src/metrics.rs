@@ -1,4 +1,4 @@
-//! Metric accumulators, updated by the kernel as it steps (MODEL.md section 7).
+//! Metric accumulators, updated by the kernel as it steps (docs/model.md §7).
 //!
 //! Nothing here allocates: per-vehicle statistics live in fixed-capacity
 //! arrays next to the state. The host reads them after a run (vehicle-to-

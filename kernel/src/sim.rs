@@ -1,7 +1,7 @@
 //! The simulation: state, the synchronous Newell step, and its observables.
 //!
 //! A [`Sim`] holds a fixed-capacity vehicle array and steps it by exactly one
-//! time gap `tau` per call (MODEL.md section 2). The host's batches and the
+//! time gap `tau` per call (docs/model.md §2). The host's batches and the
 //! FMU's `fmi2DoStep` both call [`Sim::step`]; neither has model logic of its
 //! own. Vehicles live in *slots*: slot `i` is follower `i + 1` on the open
 //! road (the exogenous leader is kept apart) and vehicle `i` on the ring.
@@ -104,7 +104,7 @@ impl<const CAP: usize> Sim<CAP> {
 
     /// Validates `config` and builds run `run_index` of the batch with master
     /// `seed`: placement from the run's placement stream, then the uniform
-    /// initial state of MODEL.md section 5.
+    /// initial state of docs/model.md §5.
     pub fn new(config: &Config<'_>, seed: u64, run_index: u64) -> Result<Self, ConfigError> {
         config.validate(CAP)?;
         let mut sim = Self::empty();
@@ -225,7 +225,7 @@ impl<const CAP: usize> Sim<CAP> {
     }
 
     /// Advances every vehicle from `t` to `t + tau`, synchronously: all
-    /// desired spacings come from the state at `t` (MODEL.md section 2).
+    /// desired spacings come from the state at `t` (docs/model.md §2).
     ///
     /// Draws exactly one standard normal per vehicle, in slot order, whether
     /// or not the vehicle is noisy. O(N + k N_MAV) per step for any mix.
@@ -234,7 +234,7 @@ impl<const CAP: usize> Sim<CAP> {
     /// spacings (own spacing, overwritten for the coupled slots), then a
     /// branch-free update over equal-length slices, which the compiler
     /// vectorises. A noiseless slot adds `0 * xi`, which leaves `V` bit for
-    /// bit as it is (`V` is never -0), so this is exactly MODEL.md's formula.
+    /// bit as it is (`V` is never -0), so this is docs/model.md §2's formula exactly.
     pub fn step(&mut self) {
         let p = self.params;
         let ring = matches!(self.road, Road::Ring { .. });

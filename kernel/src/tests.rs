@@ -1,4 +1,4 @@
-//! Unit tests of the kernel: each rule of MODEL.md checked on a state built by hand.
+//! Unit tests of the kernel: each rule of docs/model.md checked on a state built by hand.
 
 extern crate std;
 

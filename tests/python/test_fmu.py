@@ -108,7 +108,7 @@ def test_ring_goes_stop_and_go(fmu_path):
     np.testing.assert_allclose(r["mean_speed"], speeds.mean(axis=1), rtol=1e-12)
     np.testing.assert_allclose(r["speed_spread"], speeds.std(axis=1), rtol=1e-9, atol=1e-12)
     np.testing.assert_array_equal(r["stopped_now"], (speeds == 0.0).mean(axis=1))
-    # MODEL.md: on a ring of HVs the spread grows until speeds saturate: stop-and-go.
+    # docs/model.md §2: on a ring of HVs the spread grows until speeds saturate: stop-and-go.
     spread = r["speed_spread"]
     assert spread[0] < 1e-12, "uniform start"
     # One step of noise from equilibrium: the spread is sigma = 0.25 (100 draws).
@@ -136,7 +136,7 @@ def test_open_road_noise_grows_down_the_platoon(fmu_path):
         window = r[f"speed[{k}]"][warmup:]
         np.testing.assert_allclose(r[f"speed_std[{k}]"][-1], window.std(), rtol=1e-9)
         assert np.isnan(r[f"speed_std[{k}]"][: warmup]).all()
-    # MODEL.md sanity law: the stationary std of follower n is sigma sqrt(2 n).
+    # docs/model.md §2 sanity law: the stationary std of follower n is sigma sqrt(2 n).
     # 1800 states: the sample std of follower 1 (nearly white) is within 10 %.
     std1 = r["speed[1]"][warmup:].std()
     assert abs(std1 / (0.25 * np.sqrt(2.0)) - 1.0) < 0.1, std1
