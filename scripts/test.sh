@@ -1,11 +1,16 @@
 #!/usr/bin/env bash
 # The whole stopgo test suite: the README's test command, and what .ci/run calls.
 # Installs what it needs and is missing (Debian packages, the embedded Rust
-# target, a Python venv with fmpy), quickly when it is already there.
+# target, a Python venv with fmpy, cargo-fuzz), quickly when it is already there.
+# In CI (CI=true) a component that cannot be had or will not start is a
+# failure; elsewhere the script says loudly what it skipped.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$PWD
 step() { printf '\n==== %s\n' "$*"; }
+in_ci() { [ "${CI:-}" = true ]; }
+# apt waits up to 10 minutes for another process's package lock instead of failing.
+apt_get() { DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=600 "$@"; }
 
 step "system packages"
 need_pkgs=()
@@ -14,14 +19,17 @@ dpkg -s libclang-dev >/dev/null 2>&1 || need_pkgs+=(libclang-dev)
 dpkg -s python3-venv >/dev/null 2>&1 || python3 -c 'import venv, ensurepip' 2>/dev/null || need_pkgs+=(python3-venv)
 if [ ${#need_pkgs[@]} -gt 0 ]; then
   echo "installing: ${need_pkgs[*]}"
-  apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_pkgs[@]}" >/dev/null
+  apt_get update -qq
+  apt_get install -y -qq "${need_pkgs[@]}" >/dev/null
 fi
 
 step "embedded target"
 embedded=thumbv7em-none-eabihf
 if ! rustup target list --installed 2>/dev/null | grep -qx "$embedded"; then
-  rustup target add "$embedded" || true
+  if ! rustup target add "$embedded" && in_ci; then
+    echo "CI: the $embedded target cannot be installed; the embedded build is required" >&2
+    exit 1
+  fi
 fi
 
 step "python venv with fmpy"
@@ -62,6 +70,23 @@ step "tests, debug"
 cargo test --workspace
 step "tests, release (the same golden files must hold)"
 cargo test --workspace --release
+
+step "fuzz smoke (${FUZZ_SECONDS:=30} s per target)"
+# cargo-fuzz needs the nightly toolchain. In CI both must be there (or
+# installable): the fuzz targets are part of the suite. Elsewhere a missing
+# nightly is reported and the smoke skipped.
+if ! cargo +nightly --version >/dev/null 2>&1; then
+  if in_ci; then
+    echo "CI: the nightly toolchain is missing; the fuzz smoke needs it" >&2
+    exit 1
+  fi
+  echo "!!!! SKIPPED: no nightly toolchain (rustup toolchain install nightly), so no fuzz smoke"
+else
+  if ! cargo fuzz --version >/dev/null 2>&1; then
+    cargo install cargo-fuzz --locked -q
+  fi
+  bash scripts/fuzz.sh "$FUZZ_SECONDS"
+fi
 
 step "FMU build and fmpy tests"
 bash fmu/build.sh

@@ -337,7 +337,16 @@ fn mc_writes_curves_runs_plots_and_metadata() {
             .unwrap()
             > 0.0
     );
-    assert!(meta["git_revision"].is_string() || meta["git_revision"].is_null());
+    // The key must be there: a revision (hex, perhaps with a suffix such as a
+    // dirty flag) when the build knew it, null when it did not.
+    match meta.get("git_revision") {
+        Some(serde_json::Value::String(rev)) => assert!(
+            rev.len() >= 7 && rev.chars().take(7).all(|c| c.is_ascii_hexdigit()),
+            "git_revision {rev:?} is not a revision"
+        ),
+        Some(serde_json::Value::Null) => {}
+        other => panic!("git_revision must be a revision or null, got {other:?}"),
+    }
     // No checkpoint or temporary file is left behind.
     let leftovers: Vec<String> = std::fs::read_dir(&out)
         .unwrap()

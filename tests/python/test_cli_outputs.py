@@ -80,7 +80,19 @@ def test_run_trajectories_load(road, stopgo_exe, tmp_path):
         if road == "open":
             assert set(frame.loc[frame["vehicle"] == 0, "kind"]) == {"leader"}
     meta = json.loads((out / "metadata.json").read_text())
-    assert json.dumps(meta)  # parses and round-trips
+    # metadata.json names the run: the command, the scenario (named after its
+    # file), the master seed (a string: a u64 exceeds JSON's exact integers)
+    # and what the plan ran.
+    assert meta["command"] == "run"
+    assert meta["scenario_name"] == road
+    assert meta["scenario"]["road"] == road
+    assert meta["seed"] == "1"  # the default master seed
+    assert meta["runs"] == 3
+    assert meta["vehicles"] == (12 if road == "open" else 20)
+    assert meta["time_gap"] == TAU
+    assert meta["steps"] == int(horizon / TAU)
+    assert meta["warmup_steps"] == (20 if road == "open" else 0)
+    assert {(a["kind"], a["mpr"]) for a in meta["arms"]} == ARMS[road]
 
 
 @pytest.mark.parametrize("road", sorted(SCENARIOS))

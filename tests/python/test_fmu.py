@@ -137,7 +137,10 @@ def test_open_road_noise_grows_down_the_platoon(fmu_path):
         np.testing.assert_allclose(r[f"speed_std[{k}]"][-1], window.std(), rtol=1e-9)
         assert np.isnan(r[f"speed_std[{k}]"][: warmup]).all()
     # docs/model.md §2 sanity law: the stationary std of follower n is sigma sqrt(2 n).
-    # 1800 states: the sample std of follower 1 (nearly white) is within 10 %.
+    # Follower 1's speed is V plus sigma (xi_t - xi_{t-1}), an MA(1) process:
+    # variance 2 sigma^2, lag-1 correlation -1/2, none beyond. Its sample
+    # variance over T states then has relative standard error sqrt(3 / T), so
+    # the sample std has sqrt(3 / T) / 2 = 2.0 % for T = 1800; 10 % is 4.9 SE.
     std1 = r["speed[1]"][warmup:].std()
     assert abs(std1 / (0.25 * np.sqrt(2.0)) - 1.0) < 0.1, std1
     std = [r[f"speed[{k}]"][warmup:].std() for k in (1, 4, 16, 64)]
