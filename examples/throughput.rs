@@ -111,7 +111,7 @@ fn main() -> ExitCode {
         }
         best = best.min(start.elapsed().as_secs_f64());
     }
-    let guard = if config.params.guard { "on" } else { "off" };
+    let guard = config.params.guard.name();
     println!(
         "stopgo: ring {} m, {} vehicles, MAV share {}, {} runs x {} steps in {best:.3} s \
          (best of {}), guard {guard}, per-vehicle accumulators {}",

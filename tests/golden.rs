@@ -1,6 +1,6 @@
 //! Bit-exact golden outputs: the random stream, the normal sampler, and a
-//! fixed-seed trajectory of every kind on both roads with the guard on and
-//! off, each compared through `f64::to_bits` with a file under
+//! fixed-seed trajectory of every kind on both roads under every guard mode
+//! (exact, conservative, off), each compared through `f64::to_bits` with a file under
 //! `tests/golden/`. The same files must hold in debug and release builds and
 //! on every platform.
 //!
@@ -15,7 +15,7 @@ use rand_core::Rng;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use stopgo_kernel::noise::{Stream, standard_normal, stream_rng};
-use stopgo_kernel::{Config, Placement, Sim, VehicleKind};
+use stopgo_kernel::{Config, GuardMode, Placement, Sigma, Sim, VehicleKind};
 
 const STEPS: u64 = 300;
 
@@ -95,7 +95,7 @@ fn xoshiro_stream_and_normals() {
     check("streams.txt", &out);
 }
 
-fn trajectory_line(road: &str, kind: VehicleKind, guard: bool) -> String {
+fn trajectory_line(road: &str, kind: VehicleKind, guard: GuardMode) -> String {
     let mut config = match road {
         // A dense ring (12 m spacing, near jam) makes the guard and, with it
         // off, overlaps happen; the open road is the paper's platoon.
@@ -106,7 +106,7 @@ fn trajectory_line(road: &str, kind: VehicleKind, guard: bool) -> String {
     config.fleet.mpr = 0.2;
     config.fleet.placement = Placement::Random;
     config.params.guard = guard;
-    config.params.sigma = 0.5;
+    config.params.sigma = Sigma::constant(0.5);
     config.warmup_steps = 100;
     let mut sim = Sim::<32>::new(&config, 20231024, 3).unwrap();
     let mut digest = Digest::new();
@@ -120,17 +120,21 @@ fn trajectory_line(road: &str, kind: VehicleKind, guard: bool) -> String {
     let last = sim.vehicles() - 1;
     format!(
         "road={road} kind={} guard={} steps={STEPS} digest={:016x} x_last={} v_last={} \
-         std_last={} min_spacing={} guard_activations={} overlaps={} stopped={}",
+         std_last={} min_spacing={} guard_activations={} guard_fallbacks={} overlaps={} \
+         stopped={} wave_samples={} wave_speed={}",
         kind.name(),
-        if guard { "on" } else { "off" },
+        guard.name(),
         digest.0,
         hex(sim.positions()[last]),
         hex(sim.speeds()[last]),
         hex(m.speed_std(last)),
         hex(m.min_spacing()),
         m.guard_activations(),
+        m.guard_fallbacks(),
         m.overlaps(),
         m.stopped_vehicle_steps(),
+        m.wave_samples(),
+        m.wave_speed().map_or_else(|| "none".to_string(), hex),
     )
 }
 
@@ -139,7 +143,7 @@ fn trajectories_of_every_kind() {
     let mut out = String::new();
     for road in ["open", "ring"] {
         for kind in VehicleKind::ALL {
-            for guard in [true, false] {
+            for guard in GuardMode::ALL {
                 writeln!(out, "{}", trajectory_line(road, kind, guard)).unwrap();
             }
         }

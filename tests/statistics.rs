@@ -37,7 +37,7 @@ fn speed_std_grows_as_sigma_sqrt_2n() {
             *sum += sim.metrics().speed_std(n).powi(2);
         }
     }
-    let sigma = config.params.sigma;
+    let sigma = config.params.sigma.constant_value().unwrap();
     let total_states = (runs * steps_in_window) as f64;
     for (slot, sum) in variance_sum.iter().enumerate() {
         let n = (slot + 1) as f64;

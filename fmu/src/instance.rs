@@ -303,8 +303,8 @@ impl Parameters {
                 free_flow_speed: self.real(Param::FreeFlowSpeed),
                 jam_spacing: self.real(Param::JamSpacing),
                 time_gap: self.real(Param::TimeGap),
-                sigma: self.real(Param::Sigma),
-                guard: self.boolean(Param::Guard),
+                sigma: stopgo_kernel::Sigma::constant(self.real(Param::Sigma)),
+                guard: stopgo_kernel::GuardMode::from_bool(self.boolean(Param::Guard)),
                 min_spacing: self.real(Param::MinSpacing),
                 anticipation_depth,
                 group_aggregation: match self.integer(Param::GroupAggregation) {

@@ -566,7 +566,7 @@ fn build_table() -> Vec<Variable> {
             P::Sigma,
             Field::Sigma.name(),
             real,
-            Value::Real(d.sigma),
+            Value::Real(d.sigma.points()[0].1),
             Some("m/s"),
             "perception noise intensity sigma of the noisy kinds",
         ),
@@ -599,7 +599,7 @@ fn build_table() -> Vec<Variable> {
             P::Guard,
             "guard",
             T::Boolean,
-            Value::Boolean(d.guard),
+            Value::Boolean(d.guard != stopgo_kernel::GuardMode::Off),
             None,
             "collision guard on (speeds capped at (s - min_spacing)/tau, each cap counted) or \
              off (literal formulas, overlaps counted)",

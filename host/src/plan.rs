@@ -336,8 +336,8 @@ fn validate(s: &Scenario) -> Result<Plan, InputError> {
         free_flow_speed: s.free_flow_speed.0,
         jam_spacing: s.jam_spacing.0,
         time_gap: s.time_gap.0,
-        sigma: s.sigma.0,
-        guard: s.guard,
+        sigma: stopgo_kernel::Sigma::constant(s.sigma.0),
+        guard: stopgo_kernel::GuardMode::from_bool(s.guard),
         min_spacing: s.min_spacing.0,
         anticipation_depth: s.anticipation_depth as usize,
         group_aggregation: match s.group_aggregation {

@@ -11,6 +11,189 @@ use crate::math::{max, min};
 /// Largest multi-anticipation depth the kernel accepts.
 pub const MAX_ANTICIPATION_DEPTH: usize = 16;
 
+/// Largest number of `(speed, sigma)` points a [`Sigma`] table holds.
+pub const MAX_SIGMA_POINTS: usize = 16;
+
+/// How the collision guard keeps vehicles apart (see [`crate::guard`]).
+///
+/// In scenario files and FMU parameters the old boolean stays accepted:
+/// [`from_bool`](Self::from_bool) maps `true` to `Exact` and `false` to `Off`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+#[repr(u8)]
+pub enum GuardMode {
+    /// The least intervention that keeps every new spacing at or above
+    /// `l_min`, using the leader's final new speed (the default).
+    #[default]
+    Exact = 0,
+    /// `v <= max(0, (s - l_min) / tau)`: never past the point `l_min` behind
+    /// where the leader *was*; safe without the leader's new speed, but it
+    /// also caps vehicles that are merely catching up.
+    Conservative = 1,
+    /// The literal formulas; overlaps are detected and counted.
+    Off = 2,
+}
+
+impl GuardMode {
+    /// All modes, in code order.
+    pub const ALL: [Self; 3] = [Self::Exact, Self::Conservative, Self::Off];
+
+    /// The mode's name in scenario files: `"exact"`, `"conservative"`, `"off"`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Exact => "exact",
+            Self::Conservative => "conservative",
+            Self::Off => "off",
+        }
+    }
+
+    /// Parses a name, case-insensitively.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(name))
+    }
+
+    /// The mode's code (`mode as u8`), as saved states and FMU enumerations use it.
+    pub const fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// The mode with this code.
+    pub const fn from_code(code: u8) -> Option<Self> {
+        match code {
+            0 => Some(Self::Exact),
+            1 => Some(Self::Conservative),
+            2 => Some(Self::Off),
+            _ => None,
+        }
+    }
+
+    /// The mode meant by the old boolean `guard`: `true` is `Exact`, `false` is `Off`.
+    pub const fn from_bool(on: bool) -> Self {
+        if on { Self::Exact } else { Self::Off }
+    }
+}
+
+/// Noise intensity `sigma(v)` of the noisy kinds, m/s: a table of
+/// `(speed m/s, sigma m/s)` points, linearly interpolated at the vehicle's
+/// speed at `t` and held constant beyond the first and last points. One
+/// point is a constant `sigma` (the paper's assumption and the default).
+///
+/// [`Sigma::table`] refuses only an empty or oversized table; whether the
+/// points make sense (speeds finite and strictly increasing, sigmas finite
+/// and `>= 0`) is checked by [`Config::validate`], so that the error names
+/// the offending point the same way for every front door. Unused slots are
+/// always `(0, 0)`, so the derived equality compares tables by their points.
+#[derive(Clone, Copy, PartialEq)]
+pub struct Sigma {
+    points: [(f64, f64); MAX_SIGMA_POINTS],
+    len: u8,
+}
+
+impl Sigma {
+    /// A constant noise intensity (a one-point table at speed 0).
+    pub const fn constant(sigma: f64) -> Self {
+        let mut points = [(0.0, 0.0); MAX_SIGMA_POINTS];
+        points[0] = (0.0, sigma);
+        Self { points, len: 1 }
+    }
+
+    /// A table of `(speed, sigma)` points; 1 to [`MAX_SIGMA_POINTS`] of them.
+    pub fn table(points: &[(f64, f64)]) -> Result<Self, ConfigError> {
+        if points.is_empty() || points.len() > MAX_SIGMA_POINTS {
+            return Err(ConfigError::CountOutOfRange {
+                field: Field::Sigma,
+                value: points.len(),
+                min: 1,
+                max: MAX_SIGMA_POINTS,
+            });
+        }
+        let mut table = [(0.0, 0.0); MAX_SIGMA_POINTS];
+        table[..points.len()].copy_from_slice(points);
+        Ok(Self {
+            points: table,
+            len: points.len() as u8,
+        })
+    }
+
+    /// The `(speed, sigma)` points, by increasing speed once validated.
+    pub fn points(&self) -> &[(f64, f64)] {
+        &self.points[..usize::from(self.len)]
+    }
+
+    /// The value of a one-point table (a constant sigma), else `None`.
+    pub fn constant_value(&self) -> Option<f64> {
+        if self.len == 1 {
+            Some(self.points[0].1)
+        } else {
+            None
+        }
+    }
+
+    /// `sigma` at `speed`: linear between neighbouring points, the first or
+    /// last point's value outside their range. Exact at every point: there
+    /// the interpolation adds `0 * slope` to the point's own sigma.
+    pub fn at(&self, speed: f64) -> f64 {
+        let points = self.points();
+        let (first, last) = (points[0], points[points.len() - 1]);
+        if speed <= first.0 {
+            return first.1;
+        }
+        if speed >= last.0 {
+            return last.1;
+        }
+        // first.0 < speed < last.0, so some segment holds it (at most 15
+        // comparisons: a linear scan beats a search at this size).
+        let mut i = 1;
+        while points[i].0 <= speed {
+            i += 1;
+        }
+        let (lo, hi) = (points[i - 1], points[i]);
+        lo.1 + (speed - lo.0) * ((hi.1 - lo.1) / (hi.0 - lo.0))
+    }
+
+    /// Checks the points: speeds finite and strictly increasing, sigmas
+    /// finite and `>= 0`; the error names the first offending point.
+    fn validate(&self) -> Result<(), ConfigError> {
+        let mut previous = f64::NEG_INFINITY;
+        for (index, &(speed, sigma)) in self.points().iter().enumerate() {
+            let problem = if !speed.is_finite() {
+                Some("speed is not finite")
+            } else if index > 0 && speed <= previous {
+                Some("speeds must be strictly increasing")
+            } else if !(sigma.is_finite() && sigma >= 0.0) {
+                Some("sigma must be finite and >= 0")
+            } else {
+                None
+            };
+            if let Some(problem) = problem {
+                return Err(ConfigError::BadSigmaPoint {
+                    index,
+                    points: self.points().len(),
+                    speed,
+                    sigma,
+                    problem,
+                });
+            }
+            previous = speed;
+        }
+        Ok(())
+    }
+}
+
+impl core::fmt::Debug for Sigma {
+    /// The points only, not the unused slots.
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_tuple("Sigma").field(&self.points()).finish()
+    }
+}
+
+impl Default for Sigma {
+    fn default() -> Self {
+        Self::constant(0.25)
+    }
+}
+
 /// The seven vehicle kinds of MODEL.md section 3.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 #[repr(u8)]
@@ -109,10 +292,10 @@ pub struct Params {
     pub jam_spacing: f64,
     /// Time gap `tau`, s. It is also the step: the model is not sub-stepped.
     pub time_gap: f64,
-    /// Noise intensity `sigma` of the noisy kinds, m/s.
-    pub sigma: f64,
-    /// Whether the collision guard caps speeds (on by default).
-    pub guard: bool,
+    /// Noise intensity `sigma(v)` of the noisy kinds, m/s (default the constant 0.25).
+    pub sigma: Sigma,
+    /// How the collision guard acts (default [`GuardMode::Exact`]).
+    pub guard: GuardMode,
     /// Guard distance `l_min`, m; also the overlap threshold.
     pub min_spacing: f64,
     /// Multi-anticipation depth `k` of MAVs (1 makes a MAV an AV).
@@ -127,8 +310,8 @@ impl Default for Params {
             free_flow_speed: 25.0,
             jam_spacing: 7.5,
             time_gap: 1.5,
-            sigma: 0.25,
-            guard: true,
+            sigma: Sigma::default(),
+            guard: GuardMode::Exact,
             min_spacing: 5.0,
             anticipation_depth: 2,
             group_aggregation: GroupAggregation::Mean,
@@ -149,10 +332,28 @@ impl Params {
         )
     }
 
-    /// The collision guard's speed cap for spacing `s`: `max(0, (s - l_min) / tau)`.
+    /// The conservative guard's speed cap for spacing `s`:
+    /// `max(0, (s - l_min) / tau)`, safe even if the leader stops.
     #[inline]
     pub fn guard_speed(&self, spacing: f64) -> f64 {
         max((spacing - self.min_spacing) / self.time_gap, 0.0)
+    }
+
+    /// The exact guard's speed cap for spacing `s` behind a leader whose new
+    /// speed is `leader_speed`: `max(0, (s - l_min) / tau + v_leader)`, the
+    /// fastest a vehicle may go and still end `l_min` behind its leader.
+    #[inline]
+    pub fn exact_guard_speed(&self, spacing: f64, leader_speed: f64) -> f64 {
+        max(
+            (spacing - self.min_spacing) / self.time_gap + leader_speed,
+            0.0,
+        )
+    }
+
+    /// Newell's wave speed `-s_j / tau`, m/s: in congestion every
+    /// disturbance moves back one vehicle and `s_j` metres per `tau`.
+    pub fn newell_wave_speed(&self) -> f64 {
+        -self.jam_spacing / self.time_gap
     }
 }
 
@@ -267,12 +468,17 @@ impl Config<'_> {
         positive(Field::FreeFlowSpeed, p.free_flow_speed)?;
         positive(Field::JamSpacing, p.jam_spacing)?;
         positive(Field::TimeGap, p.time_gap)?;
-        if !(p.sigma.is_finite() && p.sigma >= 0.0) {
-            return Err(ConfigError::OutOfRange {
-                field: Field::Sigma,
-                value: p.sigma,
-                allowed: "finite and >= 0",
-            });
+        match p.sigma.constant_value() {
+            // A constant keeps the message of a scalar field.
+            Some(sigma) if !(sigma.is_finite() && sigma >= 0.0) => {
+                return Err(ConfigError::OutOfRange {
+                    field: Field::Sigma,
+                    value: sigma,
+                    allowed: "finite and >= 0",
+                });
+            }
+            Some(_) => {}
+            None => p.sigma.validate()?,
         }
         positive(Field::MinSpacing, p.min_spacing)?;
         if self.vehicles == 0 || self.vehicles > capacity {

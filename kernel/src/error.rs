@@ -111,6 +111,19 @@ pub enum ConfigError {
         /// The repeated index.
         index: usize,
     },
+    /// A point of a `sigma` table is invalid.
+    BadSigmaPoint {
+        /// Index of the point in the table, from 0.
+        index: usize,
+        /// Number of points in the table.
+        points: usize,
+        /// The point's speed, m/s.
+        speed: f64,
+        /// The point's sigma, m/s.
+        sigma: f64,
+        /// What is wrong, in words.
+        problem: &'static str,
+    },
     /// The field applies only to the open road.
     OpenRoadOnly {
         /// The field.
@@ -126,6 +139,7 @@ impl ConfigError {
             | Self::CountOutOfRange { field, .. }
             | Self::OpenRoadOnly { field } => field,
             Self::RingTooShort { .. } => Field::RingLength,
+            Self::BadSigmaPoint { .. } => Field::Sigma,
             Self::PositionOutOfRange { .. } | Self::PositionRepeated { .. } => Field::Positions,
         }
     }
@@ -162,6 +176,19 @@ impl fmt::Display for ConfigError {
             Self::PositionRepeated { index } => write!(
                 f,
                 "positions contains {index} twice: allowed is each index at most once"
+            ),
+            Self::BadSigmaPoint {
+                index,
+                points,
+                speed,
+                sigma,
+                problem,
+            } => write!(
+                f,
+                "sigma point {index} of {points} (speed {speed}, sigma {sigma}) is invalid: \
+                 {problem}; allowed are 1 to {} points with finite, strictly increasing speeds \
+                 and finite sigmas >= 0",
+                crate::config::MAX_SIGMA_POINTS
             ),
             Self::OpenRoadOnly { field } => {
                 write!(

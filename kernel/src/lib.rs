@@ -40,20 +40,22 @@
 
 pub mod config;
 pub mod error;
+pub mod guard;
 mod math;
 pub mod metrics;
 pub mod noise;
 pub mod placement;
 pub mod sim;
 pub mod state;
+pub mod wave;
 mod ziggurat_tables;
 
 #[cfg(test)]
 mod tests;
 
 pub use config::{
-    Config, Fleet, GroupAggregation, MAX_ANTICIPATION_DEPTH, Params, Placement, Road, VehicleKind,
-    check_leader_speed,
+    Config, Fleet, GroupAggregation, GuardMode, MAX_ANTICIPATION_DEPTH, MAX_SIGMA_POINTS, Params,
+    Placement, Road, Sigma, VehicleKind, check_leader_speed,
 };
 pub use error::{ConfigError, Field, StateError};
 pub use metrics::Metrics;

@@ -6,20 +6,25 @@
 //! own. Vehicles live in *slots*: slot `i` is follower `i + 1` on the open
 //! road (the exogenous leader is kept apart) and vehicle `i` on the ring.
 
-use crate::config::{Config, GroupAggregation, Params, Road, VehicleKind, check_leader_speed};
+use crate::config::{
+    Config, GroupAggregation, GuardMode, Params, Road, VehicleKind, check_leader_speed,
+};
 use crate::error::ConfigError;
+use crate::guard::{is_safe_alone, resolve_exact};
 use crate::math::{max, min};
 use crate::metrics::Metrics;
 use crate::noise::{Stream, standard_normal, stream_rng};
 use crate::placement::place;
+use crate::wave::FrontThresholds;
 use heapless::Vec;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 /// How far below `min_spacing` a spacing must fall to count as an overlap, m.
 ///
-/// With the guard on, a capped vehicle ends exactly `min_spacing` behind
-/// where its leader was, up to the rounding of `x + tau * ((s - l) / tau)`,
-/// which can be a few ulps short. One nanometre separates that rounding from
+/// With a guard on, a capped vehicle ends exactly `min_spacing` behind its
+/// leader (where it was, or where it is, for the exact guard), up to the
+/// rounding of `x + tau * ((s - l) / tau + v)`, which can be a few ulps short
+/// (an ulp of a position below 4e6 m is at most 4.7e-10 m). One nanometre separates that rounding from
 /// a real overlap by many orders of magnitude.
 pub const OVERLAP_TOLERANCE: f64 = 1e-9;
 
@@ -47,8 +52,9 @@ pub struct Sim<const CAP: usize> {
     pub(crate) steps: u64,
     pub(crate) noise: Xoshiro256PlusPlus,
     pub(crate) metrics: Metrics<CAP>,
-    /// Noise amplitude of each slot: `sigma` for noisy kinds, 0 otherwise
-    /// (follows from the kinds and `sigma`, fixed at placement).
+    /// Noise amplitude of each slot in the current state: `sigma(v)` for
+    /// noisy kinds, 0 otherwise. It follows from the kinds and `sigma`, and
+    /// for a `sigma` table also from the current speeds (refreshed with them).
     pub(crate) noise_scale: Vec<f64, CAP>,
     /// Slots whose desired spacing is not their own: MAV, PC*, FC* (fixed).
     pub(crate) coupled: Vec<usize, CAP>,
@@ -58,7 +64,8 @@ pub struct Sim<const CAP: usize> {
     pub(crate) scratch: Scratch<CAP>,
 }
 
-/// Work space of one step: this step's normal draws and desired spacings.
+/// Work space of one step: this step's normal draws, desired spacings and
+/// the speeds at its start (for the braking fronts).
 ///
 /// Its contents are overwritten before they are read in every step, so it
 /// is not part of the state: it is not saved, and it never makes two
@@ -67,6 +74,7 @@ pub struct Sim<const CAP: usize> {
 pub(crate) struct Scratch<const CAP: usize> {
     draws: Vec<f64, CAP>,
     desired: Vec<f64, CAP>,
+    before: Vec<f64, CAP>,
 }
 
 impl<const CAP: usize> Scratch<CAP> {
@@ -74,6 +82,7 @@ impl<const CAP: usize> Scratch<CAP> {
         Self {
             draws: Vec::new(),
             desired: Vec::new(),
+            before: Vec::new(),
         }
     }
 
@@ -83,6 +92,8 @@ impl<const CAP: usize> Scratch<CAP> {
         let _ = self.draws.resize(vehicles, 0.0);
         self.desired.clear();
         let _ = self.desired.resize(vehicles, 0.0);
+        self.before.clear();
+        let _ = self.before.resize(vehicles, 0.0);
     }
 }
 
@@ -184,13 +195,14 @@ impl<const CAP: usize> Sim<CAP> {
         self.mean_spacing = spacing0;
         self.steps = 0;
         self.noise = stream_rng(seed, run_index, Stream::Noise);
-        self.metrics.reset(n);
+        self.metrics
+            .reset(&self.speed, &FrontThresholds::new(&self.params));
         self.derive();
         self.observe();
     }
 
-    /// Recomputes the fixed per-slot facts that follow from the kinds and
-    /// parameters: noise amplitudes, coupled slots, the partial group's size,
+    /// Recomputes the per-slot facts that follow from the kinds, parameters
+    /// and speeds: noise amplitudes, coupled slots, the partial group's size,
     /// and the scratch space.
     pub(crate) fn derive(&mut self) {
         self.noise_scale.clear();
@@ -199,7 +211,7 @@ impl<const CAP: usize> Sim<CAP> {
         // kinds.len() <= CAP, so the pushes cannot fail.
         for (slot, &kind) in self.kinds.iter().enumerate() {
             let scale = if kind.is_noisy() {
-                self.params.sigma
+                self.params.sigma.at(self.speed[slot])
             } else {
                 0.0
             };
@@ -225,19 +237,26 @@ impl<const CAP: usize> Sim<CAP> {
     }
 
     /// Advances every vehicle from `t` to `t + tau`, synchronously: all
-    /// desired spacings come from the state at `t` (MODEL.md section 2).
+    /// desired spacings come from the state at `t` (docs/model.md §2).
     ///
     /// Draws exactly one standard normal per vehicle, in slot order, whether
     /// or not the vehicle is noisy. O(N + k N_MAV) per step for any mix.
     ///
-    /// Three passes: the draws (serial, through the generator), the desired
+    /// Passes: the draws (serial, through the generator), the desired
     /// spacings (own spacing, overwritten for the coupled slots), then a
     /// branch-free update over equal-length slices, which the compiler
-    /// vectorises. A noiseless slot adds `0 * xi`, which leaves `V` bit for
-    /// bit as it is (`V` is never -0), so this is exactly MODEL.md's formula.
+    /// vectorises (see [`update`]; the exact guard adds a serial pass only on
+    /// steps where some vehicle needs its leader's new speed), and the
+    /// braking fronts of the wave-speed estimator. A noiseless slot adds
+    /// `0 * xi`, which leaves `V` bit for bit as it is (`V` is never -0), so
+    /// this is exactly the model's formula.
     pub fn step(&mut self) {
         let p = self.params;
-        let ring = matches!(self.road, Road::Ring { .. });
+        let ring_length = match self.road {
+            Road::Ring { length } => Some(length),
+            Road::Open { .. } => None,
+        };
+        let ring = ring_length.is_some();
         let n = self.position.len();
         let spacing = &self.spacing[..n];
         let draws = &mut self.scratch.draws[..n];
@@ -254,7 +273,9 @@ impl<const CAP: usize> Sim<CAP> {
                 VehicleKind::Hv | VehicleKind::Av => spacing[slot],
             };
         }
-        let (guard_activations, stopped) = update(
+        let before = &mut self.scratch.before[..n];
+        before.copy_from_slice(&self.speed[..n]);
+        let counts = update(
             &p,
             desired,
             spacing,
@@ -262,15 +283,25 @@ impl<const CAP: usize> Sim<CAP> {
             draws,
             &mut self.speed[..n],
             &mut self.position[..n],
+            if ring { None } else { Some(self.leader_speed) },
         );
         if !ring {
             self.leader_position += p.time_gap * self.leader_speed;
         }
         self.steps += 1;
         let m = &mut self.metrics;
-        m.guard_activations += guard_activations;
-        m.stopped_vehicle_steps += stopped;
+        m.guard_activations += counts.guard_activations;
+        m.guard_fallbacks += counts.guard_fallbacks;
+        m.stopped_vehicle_steps += counts.stopped;
         m.vehicle_steps += n as u64;
+        m.record_fronts(
+            &p,
+            &self.scratch.before[..n],
+            &self.speed[..n],
+            &self.position[..n],
+            self.steps,
+            ring_length,
+        );
         self.observe();
     }
 
@@ -321,6 +352,14 @@ impl<const CAP: usize> Sim<CAP> {
             Road::Ring { length } => length / n as f64,
             Road::Open { .. } => (self.leader_position - self.position[n - 1]) / n as f64,
         };
+        if self.params.sigma.constant_value().is_none() {
+            // sigma(v) at the new speeds, for the next step's draws.
+            let sigma = &self.params.sigma;
+            let slots = self.kinds.iter().zip(self.speed.iter());
+            for (scale, (kind, &v)) in self.noise_scale.iter_mut().zip(slots) {
+                *scale = if kind.is_noisy() { sigma.at(v) } else { 0.0 };
+            }
+        }
         self.metrics.min_spacing = min_spacing;
         self.metrics.overlaps += overlaps;
         if self.steps >= self.warmup_steps {
@@ -413,11 +452,38 @@ impl<const CAP: usize> Sim<CAP> {
     }
 }
 
+/// What one step's update counted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub(crate) struct StepCounts {
+    /// Speeds a guard lowered.
+    pub(crate) guard_activations: u64,
+    /// 1 when the exact guard found no anchor on the ring, else 0.
+    pub(crate) guard_fallbacks: u64,
+    /// Slots that ended stopped.
+    pub(crate) stopped: u64,
+}
+
+/// The unguarded new speed of one vehicle (docs/model.md §2): `min(u0,
+/// max(0, V(s_d) + sigma_n * xi))`. The model's formula, written once: the
+/// scalar step and any other kernel call this.
+#[inline(always)]
+pub(crate) fn unguarded_speed(p: &Params, desired: f64, noise_scale: f64, draw: f64) -> f64 {
+    let target = p.equilibrium_speed(desired) + noise_scale * draw;
+    min(max(target, 0.0), p.free_flow_speed)
+}
+
 /// The speed and position update of every slot, from its desired spacing,
-/// own spacing, noise amplitude and draw; returns the guard activations and
-/// the slots that ended stopped. All slices have the same length.
+/// own spacing, noise amplitude and draw, under the guard of `p`.
+/// `leader_speed` is the open road's exogenous leader's new speed (`None` on
+/// the ring). All slices have the same length.
+///
+/// `off` and `conservative` are one branch-free loop each. `exact` computes
+/// the unguarded speeds branch-free while counting the vehicles that are not
+/// safe on their own; only when there are some does it run the serial
+/// resolution of [`crate::guard`], then it moves every vehicle.
 #[inline]
-fn update(
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn update(
     p: &Params,
     desired: &[f64],
     spacing: &[f64],
@@ -425,25 +491,52 @@ fn update(
     draws: &[f64],
     speed: &mut [f64],
     position: &mut [f64],
-) -> (u64, u64) {
+    leader_speed: Option<f64>,
+) -> StepCounts {
     let n = speed.len();
     let (desired, spacing) = (&desired[..n], &spacing[..n]);
     let (noise_scale, draws, position) = (&noise_scale[..n], &draws[..n], &mut position[..n]);
-    let mut guard_activations = 0u64;
-    let mut stopped = 0u64;
-    for i in 0..n {
-        let target = p.equilibrium_speed(desired[i]) + noise_scale[i] * draws[i];
-        let mut v = min(max(target, 0.0), p.free_flow_speed);
-        if p.guard {
-            let bound = p.guard_speed(spacing[i]);
-            guard_activations += u64::from(v > bound);
-            v = min(v, bound);
+    let mut counts = StepCounts::default();
+    match p.guard {
+        GuardMode::Off => {
+            for i in 0..n {
+                let v = unguarded_speed(p, desired[i], noise_scale[i], draws[i]);
+                counts.stopped += u64::from(v == 0.0);
+                speed[i] = v;
+                position[i] += p.time_gap * v;
+            }
         }
-        stopped += u64::from(v == 0.0);
-        speed[i] = v;
-        position[i] += p.time_gap * v;
+        GuardMode::Conservative => {
+            for i in 0..n {
+                let u = unguarded_speed(p, desired[i], noise_scale[i], draws[i]);
+                let bound = p.guard_speed(spacing[i]);
+                counts.guard_activations += u64::from(u > bound);
+                let v = min(u, bound);
+                counts.stopped += u64::from(v == 0.0);
+                speed[i] = v;
+                position[i] += p.time_gap * v;
+            }
+        }
+        GuardMode::Exact => {
+            let mut candidates = 0u64;
+            for i in 0..n {
+                let u = unguarded_speed(p, desired[i], noise_scale[i], draws[i]);
+                candidates += u64::from(!is_safe_alone(p, spacing[i], u));
+                speed[i] = u;
+            }
+            if candidates > 0 {
+                let resolution = resolve_exact(p, spacing, speed, leader_speed);
+                counts.guard_activations = resolution.activations;
+                counts.guard_fallbacks = u64::from(resolution.fallback);
+            }
+            for i in 0..n {
+                let v = speed[i];
+                counts.stopped += u64::from(v == 0.0);
+                position[i] += p.time_gap * v;
+            }
+        }
     }
-    (guard_activations, stopped)
+    counts
 }
 
 /// Desired spacing of a MAV in slot `i`: the mean of its own spacing and

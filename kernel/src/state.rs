@@ -7,22 +7,29 @@
 //! ```text
 //! magic  b"STOPGOst"          8 bytes
 //! version u32 = STATE_VERSION, vehicles u32
-//! params: free_flow_speed f64, jam_spacing f64, time_gap f64, sigma f64,
-//!         guard u8, min_spacing f64, anticipation_depth u32, group_aggregation u8
+//! params: free_flow_speed f64, jam_spacing f64, time_gap f64,
+//!         sigma: point count u8, MAX_SIGMA_POINTS x (speed f64, sigma f64)
+//!                (unused points zero),
+//!         guard mode code u8, min_spacing f64, anticipation_depth u32,
+//!         group_aggregation u8
 //! road: tag u8 (0 open, 1 ring), initial_spacing or length f64
 //! warmup_steps u64, steps u64
 //! leader_position f64, leader_speed f64, group_spacing f64, mean_spacing f64
 //! noise generator state 32 bytes (xoshiro256++ words)
 //! metrics: window_count u64, min_spacing f64, guard_activations u64,
-//!          overlaps u64, stopped_vehicle_steps u64, vehicle_steps u64
+//!          guard_fallbacks u64, overlaps u64, stopped_vehicle_steps u64,
+//!          vehicle_steps u64, wave_dx f64, wave_dt f64, wave_pairs u64
 //! per vehicle: kind u8, position f64, speed f64, spacing f64,
-//!              speed_mean f64, speed_m2 f64
+//!              speed_mean f64, speed_m2 f64,
+//!              front_armed u8, front_time f64, front_position f64
 //! ```
 //!
 //! Decoding checks magic, version and exact length, and re-validates the
 //! parameters, so corrupt bytes give a [`StateError`], never a panic.
 
-use crate::config::{Config, Fleet, GroupAggregation, Params, Road, VehicleKind};
+use crate::config::{
+    Config, Fleet, GroupAggregation, GuardMode, MAX_SIGMA_POINTS, Params, Road, Sigma, VehicleKind,
+};
 use crate::error::StateError;
 use crate::sim::Sim;
 use rand_core::SeedableRng;
@@ -31,10 +38,12 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 /// Magic bytes that open every saved state.
 pub const STATE_MAGIC: [u8; 8] = *b"STOPGOst";
 /// The format version this kernel writes and reads.
-pub const STATE_VERSION: u32 = 1;
+pub const STATE_VERSION: u32 = 2;
 
-const HEADER_LEN: usize = 8 + 4 + 4 + (8 * 4 + 1 + 8 + 4 + 1) + (1 + 8) + 16 + 32 + 32 + 48;
-const PER_VEHICLE_LEN: usize = 1 + 5 * 8;
+const SIGMA_LEN: usize = 1 + MAX_SIGMA_POINTS * 16;
+const HEADER_LEN: usize =
+    8 + 4 + 4 + (8 * 3 + SIGMA_LEN + 1 + 8 + 4 + 1) + (1 + 8) + 16 + 32 + 32 + 80;
+const PER_VEHICLE_LEN: usize = 1 + 5 * 8 + 1 + 2 * 8;
 
 /// Bytes needed to save a simulation of `vehicles` vehicles.
 pub const fn encoded_len(vehicles: usize) -> usize {
@@ -115,8 +124,14 @@ impl<const CAP: usize> Sim<CAP> {
         w.f64(p.free_flow_speed);
         w.f64(p.jam_spacing);
         w.f64(p.time_gap);
-        w.f64(p.sigma);
-        w.u8(u8::from(p.guard));
+        let sigma = p.sigma.points();
+        w.u8(sigma.len() as u8);
+        for i in 0..MAX_SIGMA_POINTS {
+            let (speed, value) = sigma.get(i).copied().unwrap_or((0.0, 0.0));
+            w.f64(speed);
+            w.f64(value);
+        }
+        w.u8(p.guard.code());
         w.f64(p.min_spacing);
         w.u32(p.anticipation_depth as u32);
         w.u8(p.group_aggregation as u8);
@@ -141,9 +156,13 @@ impl<const CAP: usize> Sim<CAP> {
         w.u64(m.window_count);
         w.f64(m.min_spacing);
         w.u64(m.guard_activations);
+        w.u64(m.guard_fallbacks);
         w.u64(m.overlaps);
         w.u64(m.stopped_vehicle_steps);
         w.u64(m.vehicle_steps);
+        w.f64(m.wave_dx);
+        w.f64(m.wave_dt);
+        w.u64(m.wave_pairs);
         for i in 0..self.vehicles() {
             w.u8(self.kinds[i] as u8);
             w.f64(self.position[i]);
@@ -151,6 +170,9 @@ impl<const CAP: usize> Sim<CAP> {
             w.f64(self.spacing[i]);
             w.f64(m.speed_mean[i]);
             w.f64(m.speed_m2[i]);
+            w.u8(u8::from(m.front_armed[i]));
+            w.f64(m.front[i].time);
+            w.f64(m.front[i].position);
         }
         debug_assert_eq!(w.at, len);
         Ok(len)
@@ -187,16 +209,29 @@ impl<const CAP: usize> Sim<CAP> {
             });
         }
         let corrupt = |what| StateError::Corrupt { what };
+        let free_flow_speed = r.f64();
+        let jam_spacing = r.f64();
+        let time_gap = r.f64();
+        let sigma_len = usize::from(r.u8());
+        let mut sigma_points = [(0.0, 0.0); MAX_SIGMA_POINTS];
+        for point in &mut sigma_points {
+            *point = (r.f64(), r.f64());
+        }
+        // The unused points are written as zero bits; anything else is corruption.
+        let unused = sigma_points.get(sigma_len..).ok_or(corrupt("sigma"))?;
+        if unused
+            .iter()
+            .any(|p| p.0.to_bits() != 0 || p.1.to_bits() != 0)
+        {
+            return Err(corrupt("sigma"));
+        }
+        let sigma = Sigma::table(&sigma_points[..sigma_len]).map_err(|_| corrupt("sigma"))?;
         let params = Params {
-            free_flow_speed: r.f64(),
-            jam_spacing: r.f64(),
-            time_gap: r.f64(),
-            sigma: r.f64(),
-            guard: match r.u8() {
-                0 => false,
-                1 => true,
-                _ => return Err(corrupt("guard")),
-            },
+            free_flow_speed,
+            jam_spacing,
+            time_gap,
+            sigma,
+            guard: GuardMode::from_code(r.u8()).ok_or(corrupt("guard"))?,
             min_spacing: r.f64(),
             anticipation_depth: r.u32() as usize,
             group_aggregation: match r.u8() {
@@ -233,9 +268,13 @@ impl<const CAP: usize> Sim<CAP> {
         m.window_count = r.u64();
         m.min_spacing = r.f64();
         m.guard_activations = r.u64();
+        m.guard_fallbacks = r.u64();
         m.overlaps = r.u64();
         m.stopped_vehicle_steps = r.u64();
         m.vehicle_steps = r.u64();
+        m.wave_dx = r.f64();
+        m.wave_dt = r.f64();
+        m.wave_pairs = r.u64();
         for _ in 0..n {
             let kind = VehicleKind::from_code(r.u8()).ok_or(corrupt("vehicle kind"))?;
             // n <= CAP was checked above, so the pushes cannot fail.
@@ -245,6 +284,18 @@ impl<const CAP: usize> Sim<CAP> {
             let _ = sim.spacing.push(r.f64());
             let _ = sim.metrics.speed_mean.push(r.f64());
             let _ = sim.metrics.speed_m2.push(r.f64());
+            let armed = match r.u8() {
+                0 => false,
+                1 => true,
+                _ => return Err(corrupt("front_armed")),
+            };
+            let _ = sim.metrics.front_armed.push(armed);
+            let time = r.f64();
+            let position = r.f64();
+            let _ = sim
+                .metrics
+                .front
+                .push(crate::wave::Front { time, position });
         }
         sim.derive();
         Ok(sim)

@@ -2,7 +2,7 @@
 
 extern crate std;
 
-use crate::config::{Config, GroupAggregation, Placement, Road, VehicleKind};
+use crate::config::{Config, GroupAggregation, GuardMode, Placement, Road, Sigma, VehicleKind};
 use crate::error::{ConfigError, Field, StateError};
 use crate::noise::{Stream, compute_ziggurat_tables, standard_normal, stream_rng};
 use crate::sim::Sim;
@@ -15,7 +15,7 @@ type S = Sim<64>;
 
 /// A noiseless configuration, so a step's speeds are exactly `V(s_d)`.
 fn quiet(mut config: Config<'_>) -> Config<'_> {
-    config.params.sigma = 0.0;
+    config.params.sigma = Sigma::constant(0.0);
     config
 }
 
@@ -55,7 +55,7 @@ fn hv_and_av_follow_their_own_spacing() {
 fn mav_averages_own_and_leaders_spacing() {
     let positions = [70.0, 50.0, 38.0];
     let mut config = quiet(Config::open_road(3));
-    config.params.guard = false;
+    config.params.guard = GuardMode::Off;
     config.fleet.kind = VehicleKind::Mav;
     let indices = [3];
     config.fleet.placement = Placement::Explicit(&indices);
@@ -86,7 +86,7 @@ fn mav_depth_three_and_depth_one() {
         let mut config = quiet(Config::open_road(4));
         config.fleet.kind = VehicleKind::Mav;
         config.params.anticipation_depth = depth;
-        config.params.guard = false;
+        config.params.guard = GuardMode::Off;
         let indices = [4];
         config.fleet.placement = Placement::Explicit(&indices);
         let mut sim = S::new(&config, 1, 0).unwrap();
@@ -136,7 +136,7 @@ fn partially_connected_vehicles_share_the_group_mean_or_minimum() {
             let mut config = quiet(Config::open_road(4));
             config.fleet.kind = kind;
             config.params.group_aggregation = aggregation;
-            config.params.guard = false;
+            config.params.guard = GuardMode::Off;
             let indices = [1, 4];
             config.fleet.placement = Placement::Explicit(&indices);
             let mut sim = S::new(&config, 1, 0).unwrap();
@@ -167,7 +167,7 @@ fn fully_connected_vehicles_use_the_road_mean_spacing() {
     // Open road: s_bar = (x[0] - x[N]) / N.
     let mut config = quiet(Config::open_road(3));
     config.fleet.kind = VehicleKind::Fcav;
-    config.params.guard = false;
+    config.params.guard = GuardMode::Off;
     let indices = [3];
     config.fleet.placement = Placement::Explicit(&indices);
     let mut sim = S::new(&config, 1, 0).unwrap();
@@ -178,7 +178,7 @@ fn fully_connected_vehicles_use_the_road_mean_spacing() {
     let mut config = quiet(Config::ring(300.0, 3));
     config.fleet.kind = VehicleKind::Fcv;
     config.fleet.mpr = 1.0;
-    config.params.guard = false;
+    config.params.guard = GuardMode::Off;
     let mut sim = S::new(&config, 1, 0).unwrap();
     place_at(&mut sim, 0.0, &[200.0, 150.0, 0.0]);
     sim.step();
@@ -204,8 +204,8 @@ fn speeds_are_clamped_to_zero_and_free_flow() {
 fn noise_clamped_at_both_bounds() {
     // A huge sigma pushes speeds through both bounds; they must stay inside.
     let mut config = Config::open_road(20);
-    config.params.sigma = 50.0;
-    config.params.guard = false;
+    config.params.sigma = Sigma::constant(50.0);
+    config.params.guard = GuardMode::Off;
     let mut sim = S::new(&config, 3, 0).unwrap();
     for _ in 0..50 {
         sim.step();
@@ -218,7 +218,9 @@ fn noise_clamped_at_both_bounds() {
 fn the_guard_caps_and_counts() {
     // An FCAV close behind its leader on a long, sparse road wants s_bar
     // (large), which would drive it through its leader.
+    // The conservative guard (the exact one is tested in guard_tests.rs).
     let mut config = quiet(Config::open_road(3));
+    config.params.guard = GuardMode::Conservative;
     config.fleet.kind = VehicleKind::Fcav;
     let indices = [2];
     config.fleet.placement = Placement::Explicit(&indices);
@@ -232,7 +234,7 @@ fn the_guard_caps_and_counts() {
     assert_eq!(sim.metrics().overlaps(), 0);
 
     // The literal formulas: no cap, and the overlap is detected and counted.
-    config.params.guard = false;
+    config.params.guard = GuardMode::Off;
     let mut sim = S::new(&config, 1, 0).unwrap();
     place_at(&mut sim, 210.0, &[200.0, 192.0, 0.0]);
     sim.step();
@@ -248,7 +250,7 @@ fn the_guard_never_lets_a_dense_mixed_ring_overlap() {
         let mut config = Config::ring(600.0, 50);
         config.fleet.kind = kind;
         config.fleet.mpr = 0.3;
-        config.params.sigma = 1.0;
+        config.params.sigma = Sigma::constant(1.0);
         let mut sim = S::new(&config, 9, 0).unwrap();
         sim.run(2000);
         assert_eq!(sim.metrics().overlaps(), 0, "{kind:?}");
@@ -313,8 +315,8 @@ fn validation_names_each_bad_field() {
         ({ let mut c = base; c.params.jam_spacing = -1.0; c }, Field::JamSpacing),
         ({ let mut c = base; c.params.time_gap = f64::INFINITY; c }, Field::TimeGap),
         ({ let mut c = base; c.params.time_gap = 0.0; c }, Field::TimeGap),
-        ({ let mut c = base; c.params.sigma = -0.1; c }, Field::Sigma),
-        ({ let mut c = base; c.params.sigma = f64::NAN; c }, Field::Sigma),
+        ({ let mut c = base; c.params.sigma = Sigma::constant(-0.1); c }, Field::Sigma),
+        ({ let mut c = base; c.params.sigma = Sigma::constant(f64::NAN); c }, Field::Sigma),
         ({ let mut c = base; c.params.min_spacing = 0.0; c }, Field::MinSpacing),
         ({ let mut c = base; c.params.anticipation_depth = 0; c }, Field::AnticipationDepth),
         ({ let mut c = base; c.params.anticipation_depth = 17; c }, Field::AnticipationDepth),
@@ -508,7 +510,7 @@ fn corrupt_states_are_refused() {
         Err(StateError::CapacityExceeded { .. })
     ));
     let mut bad = good.to_vec();
-    bad[len - 41] = 7; // the last vehicle's kind
+    bad[len - 58] = 7; // the last vehicle's kind (58 bytes per vehicle)
     assert_eq!(
         S::decode(&bad),
         Err(StateError::Corrupt {
@@ -608,7 +610,7 @@ fn reset_equals_new_and_leaves_self_alone_on_error() {
     assert_eq!(sim, fresh);
     let before = sim.clone();
     let mut bad = b;
-    bad.params.sigma = -1.0;
+    bad.params.sigma = Sigma::constant(-1.0);
     assert!(sim.reset(&bad, 8, 2).is_err());
     assert_eq!(sim, before);
 }
