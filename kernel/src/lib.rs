@@ -51,6 +51,8 @@ pub mod wave;
 mod ziggurat_tables;
 
 #[cfg(test)]
+mod model_tests;
+#[cfg(test)]
 mod tests;
 
 pub use config::{

@@ -83,8 +83,9 @@ impl FrontThresholds {
 /// armed at `t + tau` and, when it crossed a front during the step, the
 /// fraction of the step at which its speed passed the threshold, in `[0, 1)`.
 ///
-/// An armed vehicle's speed is at or above the threshold (it fires as soon as
-/// it falls below), so `before > after` whenever it fires.
+/// A front needs `before >= threshold > after`; an armed vehicle's speed is
+/// always at or above the threshold anyway (it fires as soon as it falls
+/// below), but the test keeps the fraction finite for any input.
 #[inline]
 pub fn braking_front(
     thresholds: &FrontThresholds,
@@ -92,7 +93,7 @@ pub fn braking_front(
     before: f64,
     after: f64,
 ) -> (bool, Option<f64>) {
-    if armed && after < thresholds.speed {
+    if armed && before >= thresholds.speed && after < thresholds.speed {
         let fraction = (before - thresholds.speed) / (before - after);
         (false, Some(fraction))
     } else {
