@@ -11,7 +11,9 @@
 //! small [`Input`] reader below rather than by `arbitrary`, so that the root
 //! package can compile this file as it is.
 
-use stopgo_kernel::{Config, GroupAggregation, Params, Placement, Road, Sim, VehicleKind};
+use stopgo_kernel::{
+    Config, GroupAggregation, GuardMode, Params, Placement, Road, Sigma, Sim, VehicleKind,
+};
 
 /// Vehicle capacity of the kernel under test: small, so that each input is
 /// cheap, and large enough for every kind's neighbourhood rules.
@@ -97,8 +99,18 @@ pub fn config_from<'p>(input: &mut Input<'_>, positions: &'p mut Vec<usize>) -> 
         free_flow_speed: input.f64_near(defaults.free_flow_speed),
         jam_spacing: input.f64_near(defaults.jam_spacing),
         time_gap: input.f64_near(defaults.time_gap),
-        sigma: input.f64_near(defaults.sigma),
-        guard: input.u8() % 2 == 0,
+        sigma: if input.u8() % 2 == 0 {
+            Sigma::constant(input.f64_near(0.25))
+        } else {
+            // A table of 1 to 4 fuzzed points (validation judges them).
+            let count = usize::from(input.u8() % 4) + 1;
+            let mut points = [(0.0, 0.0); 4];
+            for point in &mut points[..count] {
+                *point = (input.f64_near(10.0), input.f64_near(0.25));
+            }
+            Sigma::table(&points[..count]).unwrap_or_default()
+        },
+        guard: GuardMode::from_code(input.u8() % 3).unwrap_or_default(),
         min_spacing: input.f64_near(defaults.min_spacing),
         anticipation_depth: usize::from(input.u8() % 20),
         group_aggregation: if input.u8() % 2 == 0 {

@@ -2,7 +2,7 @@
 
 extern crate std;
 
-use crate::config::{Config, GroupAggregation, Placement, Road, VehicleKind};
+use crate::config::{Config, GroupAggregation, GuardMode, Placement, Road, Sigma, VehicleKind};
 use crate::error::{ConfigError, Field, StateError};
 use crate::noise::{Stream, compute_ziggurat_tables, standard_normal, stream_rng};
 use crate::sim::Sim;
@@ -15,7 +15,7 @@ type S = Sim<64>;
 
 /// A noiseless configuration, so a step's speeds are exactly `V(s_d)`.
 fn quiet(mut config: Config<'_>) -> Config<'_> {
-    config.params.sigma = 0.0;
+    config.params.sigma = Sigma::constant(0.0);
     config
 }
 
@@ -55,7 +55,7 @@ fn hv_and_av_follow_their_own_spacing() {
 fn mav_averages_own_and_leaders_spacing() {
     let positions = [70.0, 50.0, 38.0];
     let mut config = quiet(Config::open_road(3));
-    config.params.guard = false;
+    config.params.guard = GuardMode::Off;
     config.fleet.kind = VehicleKind::Mav;
     let indices = [3];
     config.fleet.placement = Placement::Explicit(&indices);
@@ -86,7 +86,7 @@ fn mav_depth_three_and_depth_one() {
         let mut config = quiet(Config::open_road(4));
         config.fleet.kind = VehicleKind::Mav;
         config.params.anticipation_depth = depth;
-        config.params.guard = false;
+        config.params.guard = GuardMode::Off;
         let indices = [4];
         config.fleet.placement = Placement::Explicit(&indices);
         let mut sim = S::new(&config, 1, 0).unwrap();
@@ -136,7 +136,7 @@ fn partially_connected_vehicles_share_the_group_mean_or_minimum() {
             let mut config = quiet(Config::open_road(4));
             config.fleet.kind = kind;
             config.params.group_aggregation = aggregation;
-            config.params.guard = false;
+            config.params.guard = GuardMode::Off;
             let indices = [1, 4];
             config.fleet.placement = Placement::Explicit(&indices);
             let mut sim = S::new(&config, 1, 0).unwrap();
@@ -167,7 +167,7 @@ fn fully_connected_vehicles_use_the_road_mean_spacing() {
     // Open road: s_bar = (x[0] - x[N]) / N.
     let mut config = quiet(Config::open_road(3));
     config.fleet.kind = VehicleKind::Fcav;
-    config.params.guard = false;
+    config.params.guard = GuardMode::Off;
     let indices = [3];
     config.fleet.placement = Placement::Explicit(&indices);
     let mut sim = S::new(&config, 1, 0).unwrap();
@@ -178,7 +178,7 @@ fn fully_connected_vehicles_use_the_road_mean_spacing() {
     let mut config = quiet(Config::ring(300.0, 3));
     config.fleet.kind = VehicleKind::Fcv;
     config.fleet.mpr = 1.0;
-    config.params.guard = false;
+    config.params.guard = GuardMode::Off;
     let mut sim = S::new(&config, 1, 0).unwrap();
     place_at(&mut sim, 0.0, &[200.0, 150.0, 0.0]);
     sim.step();
@@ -204,8 +204,8 @@ fn speeds_are_clamped_to_zero_and_free_flow() {
 fn noise_clamped_at_both_bounds() {
     // A huge sigma pushes speeds through both bounds; they must stay inside.
     let mut config = Config::open_road(20);
-    config.params.sigma = 50.0;
-    config.params.guard = false;
+    config.params.sigma = Sigma::constant(50.0);
+    config.params.guard = GuardMode::Off;
     let mut sim = S::new(&config, 3, 0).unwrap();
     for _ in 0..50 {
         sim.step();
@@ -218,7 +218,9 @@ fn noise_clamped_at_both_bounds() {
 fn the_guard_caps_and_counts() {
     // An FCAV close behind its leader on a long, sparse road wants s_bar
     // (large), which would drive it through its leader.
+    // The conservative guard (the exact one is tested in guard_tests.rs).
     let mut config = quiet(Config::open_road(3));
+    config.params.guard = GuardMode::Conservative;
     config.fleet.kind = VehicleKind::Fcav;
     let indices = [2];
     config.fleet.placement = Placement::Explicit(&indices);
@@ -232,7 +234,7 @@ fn the_guard_caps_and_counts() {
     assert_eq!(sim.metrics().overlaps(), 0);
 
     // The literal formulas: no cap, and the overlap is detected and counted.
-    config.params.guard = false;
+    config.params.guard = GuardMode::Off;
     let mut sim = S::new(&config, 1, 0).unwrap();
     place_at(&mut sim, 210.0, &[200.0, 192.0, 0.0]);
     sim.step();
@@ -248,7 +250,7 @@ fn the_guard_never_lets_a_dense_mixed_ring_overlap() {
         let mut config = Config::ring(600.0, 50);
         config.fleet.kind = kind;
         config.fleet.mpr = 0.3;
-        config.params.sigma = 1.0;
+        config.params.sigma = Sigma::constant(1.0);
         let mut sim = S::new(&config, 9, 0).unwrap();
         sim.run(2000);
         assert_eq!(sim.metrics().overlaps(), 0, "{kind:?}");
@@ -316,15 +318,15 @@ fn validation_names_each_bad_field() {
         ({ let mut c = base; c.params.jam_spacing = -1.0; c }, Field::JamSpacing),
         ({ let mut c = base; c.params.time_gap = f64::INFINITY; c }, Field::TimeGap),
         ({ let mut c = base; c.params.time_gap = 0.0; c }, Field::TimeGap),
-        ({ let mut c = base; c.params.sigma = -0.1; c }, Field::Sigma),
-        ({ let mut c = base; c.params.sigma = f64::NAN; c }, Field::Sigma),
+        ({ let mut c = base; c.params.sigma = Sigma::constant(-0.1); c }, Field::Sigma),
+        ({ let mut c = base; c.params.sigma = Sigma::constant(f64::NAN); c }, Field::Sigma),
         ({ let mut c = base; c.params.min_spacing = 0.0; c }, Field::MinSpacing),
         ({ let mut c = base; c.params.free_flow_speed = 1001.0; c }, Field::FreeFlowSpeed),
         ({ let mut c = base; c.params.jam_spacing = 2e9; c }, Field::JamSpacing),
         ({ let mut c = base; c.params.time_gap = 1e308; c }, Field::TimeGap),
         ({ let mut c = base; c.params.time_gap = 2e12; c }, Field::TimeGap),
         ({ let mut c = base; c.params.time_gap = 1e-4; c }, Field::TimeGap),
-        ({ let mut c = base; c.params.sigma = 1e308; c }, Field::Sigma),
+        ({ let mut c = base; c.params.sigma = crate::Sigma::constant(1e308); c }, Field::Sigma),
         ({ let mut c = base; c.params.min_spacing = f64::INFINITY; c }, Field::MinSpacing),
         ({ let mut c = base; c.road = Road::Open { initial_spacing: 1e308 }; c }, Field::InitialSpacing),
         ({ let mut c = base; c.road = Road::Open { initial_spacing: 1.000001e8 }; c }, Field::InitialSpacing),
@@ -365,7 +367,7 @@ fn validation_names_each_bad_field() {
     c.road = Road::Open { initial_spacing: 1e8 };
     c.params.time_gap = crate::MAX_TIME_GAP;
     c.params.free_flow_speed = crate::MAX_SPEED;
-    c.params.sigma = crate::MAX_SPEED;
+    c.params.sigma = crate::Sigma::constant(crate::MAX_SPEED);
     assert!(S::new(&c, 1, 0).is_ok());
     c.params.time_gap = crate::MIN_TIME_GAP;
     assert!(S::new(&c, 1, 0).is_ok());
@@ -531,7 +533,7 @@ fn saved_states() -> Vec<S> {
     let mut open = Config::open_road(12);
     open.fleet.kind = VehicleKind::Mav;
     open.fleet.mpr = 0.25;
-    open.params.sigma = 2.0;
+    open.params.sigma = crate::Sigma::constant(2.0);
     open.warmup_steps = 30;
     let mut states = Vec::new();
     for (config, steps) in [(ring, 50), (open, 40), (open, 10)] {
@@ -679,7 +681,7 @@ fn the_frame_is_checked() {
 fn crafted_states_are_refused_naming_the_field() {
     type Craft = fn(&mut S);
     #[rustfmt::skip]
-    let cases: [(Craft, &str); 30] = [
+    let cases: [(Craft, &str); 34] = [
         (|s| s.steps = crate::MAX_STEPS + 1, "steps"),
         (|s| s.steps = u64::MAX, "steps"),
         (|s| s.metrics.vehicle_steps = u64::MAX - 3, "vehicle_steps"),
@@ -710,6 +712,10 @@ fn crafted_states_are_refused_naming_the_field() {
         (|s| s.params.free_flow_speed = -1.0, "free_flow_speed"),
         (|s| s.params.time_gap = 1e308, "time_gap"),
         (|s| s.warmup_steps = u64::MAX, "warmup_steps"),
+        (|s| s.metrics.guard_fallbacks = u64::MAX, "guard_fallbacks"),
+        (|s| s.metrics.wave_pairs = u64::MAX, "wave_pairs"),
+        (|s| s.metrics.wave_dt = f64::NAN, "wave_dx/wave_dt"),
+        (|s| s.metrics.front[2].time = f64::INFINITY, "front_time/front_position"),
     ];
     for sim in saved_states() {
         assert!(S::decode(&encoded(&sim)).is_ok());
@@ -738,13 +744,22 @@ fn crafted_codes_are_refused_naming_the_field() {
     let good = encoded(&saved_states()[1]);
     let len = good.len();
     // Offsets from the layout in the state module's docs.
-    let noise = 8 + 4 + 4 + 46 + 9 + 16 + 32;
-    let cases: [(usize, &[u8], &str); 6] = [
-        (48, &[2], "guard"),
-        (61, &[2], "group_aggregation"),
-        (62, &[2], "road"),
-        (len - 4 - 41, &[7], "vehicle_kind"),
-        (len - 4 - 41, &[0xff], "vehicle_kind"),
+    // params: 3 f64, the sigma table (count u8 and 16 points of 16 bytes),
+    // guard u8, min_spacing f64, depth u32, aggregation u8.
+    let guard = 8 + 4 + 4 + 24 + 1 + 16 * 16;
+    let depth = guard + 1 + 8;
+    let road = depth + 4 + 1;
+    let noise = road + 9 + 16 + 32;
+    let last_kind = len - 4 - 58;
+    let cases: [(usize, &[u8], &str); 9] = [
+        (guard, &[3], "guard"),
+        (guard - 257, &[0], "sigma"),
+        (guard - 257, &[17], "sigma"),
+        (depth + 4, &[2], "group_aggregation"),
+        (road, &[2], "road"),
+        (last_kind, &[7], "vehicle_kind"),
+        (last_kind, &[0xff], "vehicle_kind"),
+        (last_kind + 41, &[2], "front_armed"),
         (noise, &[0; 32], "noise_state"),
     ];
     for (at, bytes, field) in cases {
@@ -757,7 +772,7 @@ fn crafted_codes_are_refused_naming_the_field() {
     // The anticipation depth is a parameter: on the ring at most N.
     let ring = encoded(&saved_states()[0]);
     let mut bad = ring.clone();
-    bad[57..61].copy_from_slice(&41u32.to_le_bytes());
+    bad[depth..depth + 4].copy_from_slice(&41u32.to_le_bytes());
     reseal(&mut bad);
     assert_eq!(
         S::decode(&bad).unwrap_err().field(),
@@ -773,8 +788,8 @@ fn a_state_at_the_step_bound_steps_on() {
     let mut config = Config::open_road(8);
     config.params.free_flow_speed = crate::MAX_SPEED;
     config.params.time_gap = crate::MAX_TIME_GAP;
-    config.params.sigma = crate::MAX_SPEED;
-    config.params.guard = false;
+    config.params.sigma = crate::Sigma::constant(crate::MAX_SPEED);
+    config.params.guard = crate::GuardMode::Off;
     config.road = Road::Open {
         initial_spacing: crate::MAX_EXTENT / 8.0,
     };
@@ -886,7 +901,7 @@ fn reset_equals_new_and_leaves_self_alone_on_error() {
     assert_eq!(sim, fresh);
     let before = sim.clone();
     let mut bad = b;
-    bad.params.sigma = -1.0;
+    bad.params.sigma = Sigma::constant(-1.0);
     assert!(sim.reset(&bad, 8, 2).is_err());
     assert_eq!(sim, before);
 }
@@ -978,9 +993,9 @@ fn every_accepted_config_stays_finite() {
         p.free_flow_speed = pick(speeds);
         p.jam_spacing = pick(lengths);
         p.time_gap = pick(gaps);
-        p.sigma = pick(sigmas);
+        p.sigma = crate::Sigma::constant(pick(sigmas));
         p.min_spacing = pick(lengths);
-        p.guard = case % 3 != 0;
+        p.guard = crate::GuardMode::ALL[(case % 3) as usize];
         p.anticipation_depth = 1 + (case as usize / 4) % vehicles.min(3);
         p.group_aggregation = if case % 5 == 0 {
             GroupAggregation::Min
