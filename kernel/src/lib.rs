@@ -38,6 +38,18 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+// The model's bits are defined by IEEE-754 double arithmetic, one rounding
+// per operation. x87 floating point (x86 without SSE2, e.g. i586) rounds to
+// 80-bit extended precision first and changes 20 of the 28 golden
+// trajectories, so such a target is refused rather than silently different.
+#[cfg(all(target_arch = "x86", not(target_feature = "sse2")))]
+compile_error!(
+    "stopgo-kernel supports IEEE double targets only: this x86 target has no SSE2, so f64 \
+     arithmetic would run on the x87 unit in extended precision and the same seed would no \
+     longer give the same bits. Build for x86_64, or for i686 with SSE2 (the default of \
+     i686-unknown-linux-gnu, or RUSTFLAGS=\"-C target-feature=+sse2\")."
+);
+
 pub mod config;
 pub mod error;
 mod math;
