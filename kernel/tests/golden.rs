@@ -1,19 +1,27 @@
 //! Bit-exact golden outputs: the random stream, the normal sampler, and a
 //! fixed-seed trajectory of every kind on both roads with the guard on and
 //! off, each compared through `f64::to_bits` with a file under
-//! `tests/golden/`. The same files must hold in debug and release builds and
-//! on every platform.
+//! `kernel/tests/golden/`. The same files must hold in debug and release
+//! builds and on every platform.
+//!
+//! This test lives in the kernel crate and uses only the kernel's own
+//! dependencies, so it builds for any target the kernel builds for
+//! (`cargo test -p stopgo-kernel --test golden --target wasm32-wasip1`, or
+//! aarch64 and s390x under qemu-user). The expected files are compiled in
+//! (`include_str!`), so the test reads no file at run time.
 //!
 //! Regenerate (only when the model is meant to change, with the reason in
-//! the commit message):
+//! the commit message), then review `git diff kernel/tests/golden`:
 //!
 //! ```text
-//! STOPGO_BLESS=1 cargo test --test golden
+//! STOPGO_BLESS=1 cargo test -p stopgo-kernel --test golden
 //! ```
+//!
+//! A bless run rewrites the files and then fails, so that it can never pass
+//! for a test run; run the tests again without `STOPGO_BLESS` to check.
 
 use rand_core::Rng;
 use std::fmt::Write as _;
-use std::path::PathBuf;
 use stopgo_kernel::noise::{Stream, standard_normal, stream_rng};
 use stopgo_kernel::{Config, Placement, Sim, VehicleKind};
 
@@ -39,21 +47,29 @@ impl Digest {
     }
 }
 
-fn golden_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/golden")
-        .join(name)
-}
+/// The committed golden files, compiled in.
+const GOLDEN: [(&str, &str); 2] = [
+    ("streams.txt", include_str!("golden/streams.txt")),
+    ("trajectories.txt", include_str!("golden/trajectories.txt")),
+];
 
-/// Compares `actual` with the committed file, or rewrites it when blessing.
+/// Compares `actual` with the committed file; when blessing, rewrites the
+/// file and fails.
 fn check(name: &str, actual: &str) {
-    let path = golden_path(name);
     if std::env::var_os("STOPGO_BLESS").is_some() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/golden")
+            .join(name);
         std::fs::write(&path, actual).unwrap();
-        return;
+        panic!(
+            "STOPGO_BLESS is set: rewrote {}; review the diff, then run the test again without \
+             STOPGO_BLESS (a bless run never passes)",
+            path.display()
+        );
     }
-    let expected = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{}: {e}; regenerate with STOPGO_BLESS=1", path.display()));
+    let Some(&(_, expected)) = GOLDEN.iter().find(|(file, _)| *file == name) else {
+        panic!("{name} is not a golden file of this test");
+    };
     let mut mismatches = 0;
     for (line, (e, a)) in expected.lines().zip(actual.lines()).enumerate() {
         if e != a {
