@@ -85,7 +85,11 @@ fn normal_sampler_is_standard_normal() {
     );
 
     // The tail beyond the ziggurat's base, R = 3.654..., has its own code
-    // path: its count is binomial(n, q), allowed 5 standard deviations.
+    // path: its count is binomial(n, q), allowed 5 standard deviations. The
+    // count is fixed by the choice of layer 0, not by the tail sampler; the
+    // law of the tail draws themselves is tested on 10^5 of them in the
+    // kernel (`tail_draws_follow_the_normal_tail`), and the wedges' acceptance
+    // layer by layer (`wedge_acceptance_matches_its_exact_probability`).
     let r = stopgo_kernel::noise::ZIG_R;
     let q = 2.0 * (1.0 - normal_cdf(r));
     let beyond = draws.iter().filter(|x| x.abs() > r).count() as f64;

@@ -455,10 +455,15 @@ fn placements_put_the_right_count_where_asked() {
     assert_eq!(count(&a, VehicleKind::Av), 5);
     assert_eq!(count(&b, VehicleKind::Av), 5);
     assert_ne!(a.kinds(), b.kinds(), "runs redraw the placement");
-    // round(p N), half away from zero: 0.025 * 100 = 2.5 -> 3.
-    c.vehicles = 60;
-    c.fleet.mpr = 0.025;
-    assert_eq!(count(&S::new(&c, 1, 0).unwrap(), VehicleKind::Av), 2);
+    // round(p N), half away from zero, on exact half-way products (0.125 is
+    // a binary fraction, so p N is exactly 2.5 and 4.5): half away from zero
+    // gives 3 and 5, where round-half-to-even would give 2 and 4.
+    c.fleet.mpr = 0.125;
+    for (vehicles, expected) in [(20, 3), (36, 5)] {
+        c.vehicles = vehicles;
+        assert_eq!(c.fleet.mpr * vehicles as f64, expected as f64 - 0.5);
+        assert_eq!(count(&S::new(&c, 1, 0).unwrap(), VehicleKind::Av), expected);
+    }
 }
 
 #[test]
@@ -1038,4 +1043,138 @@ fn every_accepted_config_stays_finite() {
         accepted > 500 && refused > 500,
         "{accepted} accepted, {refused} refused"
     );
+}
+
+/// Standard normal upper tail `Q(x) = P(Z > x)`, through libm's erfc.
+fn normal_upper_tail(x: f64) -> f64 {
+    0.5 * libm::erfc(x / core::f64::consts::SQRT_2)
+}
+
+/// Kolmogorov-Smirnov statistic `sqrt(n) D` of `draws` against `cdf`.
+fn ks_statistic(draws: &mut [f64], cdf: impl Fn(f64) -> f64) -> f64 {
+    draws.sort_by(f64::total_cmp);
+    let n = draws.len() as f64;
+    let mut d: f64 = 0.0;
+    for (i, &x) in draws.iter().enumerate() {
+        let c = cdf(x);
+        d = d.max((i + 1) as f64 / n - c).max(c - i as f64 / n);
+    }
+    n.sqrt() * d
+}
+
+/// `tail()` against the conditional law of a standard normal beyond R,
+/// `F(x) = 1 - Q(x) / Q(R)`, by Kolmogorov-Smirnov on 10^5 draws.
+///
+/// `sqrt(n) D` is asymptotically Kolmogorov-distributed under the null; its
+/// 0.1 % critical value is 1.949, i.e. D < 0.0062 at n = 10^5. A tail that
+/// skipped Marsaglia's rejection step (returning R + Exp(R)) is off the true
+/// CDF by up to 0.037 (at a = 0.18), which gives sqrt(n) D = 11.7: far beyond.
+/// Sampling the whole sampler cannot see this (the tail holds 2.6e-4 of the
+/// mass), hence a test of `tail()` itself.
+#[test]
+fn tail_draws_follow_the_normal_tail() {
+    const DRAWS: usize = 100_000;
+    let r = crate::noise::ZIG_R;
+    let mut rng = stream_rng(13, 0, Stream::Noise);
+    let mut draws: Vec<f64> = (0..DRAWS).map(|_| crate::noise::tail(&mut rng)).collect();
+    assert!(draws.iter().all(|&x| x > r));
+    let q_r = normal_upper_tail(r);
+    let tail_cdf = |x: f64| 1.0 - normal_upper_tail(x) / q_r;
+    let ks = ks_statistic(&mut draws, tail_cdf);
+    assert!(ks < 1.949, "KS statistic sqrt(n) D = {ks}");
+    // The same test sees the tail without its rejection step.
+    let mut rng = stream_rng(13, 0, Stream::Noise);
+    let mut unrejected: Vec<f64> = (0..DRAWS)
+        .map(|_| r - libm::log(crate::noise::unit_open_closed(rng.next_u64())) / r)
+        .collect();
+    let ks = ks_statistic(&mut unrejected, tail_cdf);
+    assert!(ks > 1.949, "the KS test cannot tell R + Exp(R): {ks}");
+}
+
+/// The wedge (slow) path of every layer accepts with its exact probability.
+///
+/// For layer i, x is uniform on `[X[i+1], X[i])` (the part of the layer
+/// outside its rectangle) and the height uniform on `[F[i], F[i+1])`, so the
+/// acceptance probability is the area under the density in that box over
+/// the box's area:
+///
+/// ```text
+/// P_i = (sqrt(pi/2) (erf(X[i]/sqrt 2) - erf(X[i+1]/sqrt 2)) - F[i] (X[i] - X[i+1]))
+///       / ((X[i] - X[i+1]) (F[i+1] - F[i]))
+/// ```
+///
+/// (0.44 to 0.67 across layers). With m = 20,000 wedge trials per layer the
+/// accepted count is binomial(m, P_i): allowed 5 standard deviations
+/// `sqrt(m P_i (1 - P_i))` per layer (over 255 layers a false alarm has
+/// probability 255 * 5.7e-7 = 1.5e-4; the seed is fixed anyway). The x of
+/// each trial is built as the sampler builds it, from a 53-bit uniform drawn
+/// among those that miss the rectangle (modulo bias below 2^-11 of a
+/// probability).
+#[test]
+fn wedge_acceptance_matches_its_exact_probability() {
+    const TRIALS: u32 = 20_000;
+    let sqrt_half_pi = libm::sqrt(core::f64::consts::PI / 2.0);
+    let erf_at = |x: f64| libm::erf(x / core::f64::consts::SQRT_2);
+    let mut rng = stream_rng(21, 0, Stream::Noise);
+    let mut worst: f64 = 0.0;
+    for layer in 1..256 {
+        let (outer, inner) = (ZIG_X[layer], ZIG_X[layer + 1]);
+        let width = outer - inner;
+        let under = sqrt_half_pi * (erf_at(outer) - erf_at(inner)) - ZIG_F[layer] * width;
+        let p = under / (width * (ZIG_F[layer + 1] - ZIG_F[layer]));
+        // The 53-bit uniforms k whose x = k 2^-53 X[i] miss the rectangle:
+        // k >= first, found from the ratio and corrected for its rounding.
+        let x_of = |k: u64| crate::noise::unit_closed_open(k << 11) * outer;
+        let mut first = libm::ceil(inner / outer * (1u64 << 53) as f64) as u64;
+        while first > 0 && x_of(first - 1) >= inner {
+            first -= 1;
+        }
+        while x_of(first) < inner {
+            first += 1;
+        }
+        let span = (1u64 << 53) - first;
+        let mut accepted = 0u32;
+        for _ in 0..TRIALS {
+            let k = first + rng.next_u64() % span;
+            let x = x_of(k);
+            assert!(x >= inner && x < outer);
+            accepted += u32::from(crate::noise::in_wedge(&mut rng, layer, x));
+        }
+        let m = f64::from(TRIALS);
+        let z = (f64::from(accepted) - m * p) / libm::sqrt(m * p * (1.0 - p));
+        assert!(
+            z.abs() < 5.0,
+            "layer {layer}: {accepted} of {TRIALS}, P = {p}, z = {z}"
+        );
+        worst = worst.max(z.abs());
+    }
+    assert!(worst > 0.0);
+}
+
+/// The fast-path share stated in the noise module's docs, from the
+/// committed tables: `(1/256) * sum_i X[i+1] / X[i]`.
+#[test]
+fn fast_path_share_of_the_tables() {
+    let share = |layers: core::ops::Range<usize>| {
+        let count = layers.len() as f64;
+        layers.map(|i| ZIG_X[i + 1] / ZIG_X[i]).sum::<f64>() / count
+    };
+    let all = share(0..256);
+    assert_eq!(std::format!("{:.2}", 100.0 * all), "98.51");
+    assert_eq!(std::format!("{:.2}", 100.0 * share(1..255)), "98.92");
+    // The same share measured on the words the sampler reads: a draw takes
+    // the fast path when x = U * X[layer] < X[layer + 1]. Binomial over
+    // 10^6 words: allowed 5 standard deviations.
+    let mut rng = stream_rng(3, 0, Stream::Noise);
+    let words = 1_000_000u32;
+    let fast = (0..words)
+        .filter(|_| {
+            let bits = rng.next_u64();
+            let layer = (bits & 0xff) as usize;
+            crate::noise::unit_closed_open(bits) * ZIG_X[layer] < ZIG_X[layer + 1]
+        })
+        .count() as f64;
+    let n = f64::from(words);
+    let sd = libm::sqrt(n * all * (1.0 - all));
+    assert!((fast - n * all).abs() < 5.0 * sd, "{fast} of {n}");
 }
