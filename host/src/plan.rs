@@ -23,6 +23,8 @@ pub type HostSim = stopgo_kernel::Sim<CAPACITY>;
 pub const MAX_RUNS: u64 = 1_000_000;
 /// Most steps of one run (`horizon / time_gap`).
 pub const MAX_STEPS: u64 = 10_000_000;
+// Within the range of the kernel's guarantees (finite, meaningful states).
+const _: () = assert!(MAX_STEPS <= stopgo_kernel::MAX_STEPS);
 /// Largest memory, in bytes, that a batch's per-run curves may take.
 pub const MAX_BATCH_BYTES: u64 = 4 << 30;
 
