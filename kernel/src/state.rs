@@ -12,13 +12,16 @@
 //! road: tag u8 (0 open, 1 ring), initial_spacing or length f64
 //! warmup_steps u64, steps u64
 //! leader_position f64, leader_speed f64, group_spacing f64, mean_spacing f64
-//! noise generator state 32 bytes (xoshiro256++ words)
-//! metrics: window_count u64, min_spacing f64, guard_activations u64,
+//! noise_state 32 bytes (the xoshiro256++ words)
+//! metrics: window_count u64, min_spacing_seen f64, guard_activations u64,
 //!          overlaps u64, stopped_vehicle_steps u64, vehicle_steps u64
-//! per vehicle: kind u8, position f64, speed f64, spacing f64,
+//! per vehicle: vehicle_kind u8, position f64, speed f64, spacing f64,
 //!              speed_mean f64, speed_m2 f64
 //! crc32 u32: CRC-32 (IEEE, as zlib's) of every byte before it
 //! ```
+//!
+//! A [`StateError`] names a field as this layout does (parameters as
+//! [`Field`](crate::Field) names them).
 //!
 //! # Validation
 //! [`Sim::decode`] accepts exactly the states a simulation can reach, so a
