@@ -601,8 +601,9 @@ fn build_table() -> Vec<Variable> {
             T::Boolean,
             Value::Boolean(d.guard != stopgo_kernel::GuardMode::Off),
             None,
-            "collision guard on (speeds capped at (s - min_spacing)/tau, each cap counted) or \
-             off (literal formulas, overlaps counted)",
+            "collision guard on (exact: each speed capped so that the vehicle ends at least \
+             min_spacing behind where its leader ends, each cap counted) or off (literal \
+             formulas, overlaps counted)",
         ),
         parameter_variable(
             P::MinSpacing,

@@ -358,7 +358,8 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ),
     (
         "guard",
-        "Collision guard v <= (s - min_spacing) / tau; activations are counted. Default true.",
+        "Collision guard: true is the exact guard (a vehicle ends at least min_spacing behind \
+         where its leader ends; activations are counted), false the literal formulas. Default true.",
     ),
     (
         "min_spacing",
