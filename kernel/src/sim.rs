@@ -245,7 +245,7 @@ impl<const CAP: usize> Sim<CAP> {
     /// Passes: the draws (serial, through the generator), the desired
     /// spacings (own spacing, overwritten for the coupled slots), then a
     /// branch-free update over equal-length slices, which the compiler
-    /// vectorises (see [`update`]; the exact guard adds a serial pass only on
+    /// vectorises (the exact guard adds a serial pass only on
     /// steps where some vehicle needs its leader's new speed), and the
     /// braking fronts of the wave-speed estimator. A noiseless slot adds
     /// `0 * xi`, which leaves `V` bit for bit as it is (`V` is never -0), so
