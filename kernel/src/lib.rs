@@ -14,6 +14,11 @@
 //! front doors read observables and metrics and turn them into files or FMU
 //! outputs.
 //!
+//! The collision guard ([`GuardMode`], default exact) is resolved inside the
+//! step by [`guard`]; the noise intensity is a constant or a `sigma(v)`
+//! table ([`Sigma`]); the per-run wave-speed estimate
+//! ([`Metrics::wave_speed`]) is defined in [`wave`].
+//!
 //! ## Determinism
 //! A run is fixed by its configuration, a master seed and a run index (see
 //! [`noise`] for how those become the noise and placement streams, and for
