@@ -220,7 +220,7 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
             };
             if opts.resume && !path.exists() {
                 eprintln!(
-                    "note: no checkpoint at {}: running the whole batch",
+                    "note: no checkpoint at {}: running from the start",
                     path.display()
                 );
             }

@@ -350,19 +350,42 @@ fn decode_record(b: &[u8], curve_len: usize) -> Option<Record> {
     })
 }
 
-/// The valid records after a header of `len` bytes, and where they end.
-fn records_after(bytes: &[u8], header: &Header, len: usize) -> (Vec<Record>, usize) {
-    let record = header.record_len();
+/// Reads a header's bytes from the start of `file` (as many as the
+/// header says it has, or all there are when it is cut short), leaving the
+/// file at the first record.
+fn read_header_bytes(file: &mut File) -> std::io::Result<Vec<u8>> {
+    file.seek(SeekFrom::Start(0))?;
+    let mut bytes = Vec::new();
+    file.take(FIXED_LEN as u64).read_to_end(&mut bytes)?;
+    if bytes.len() == FIXED_LEN {
+        let at = FIXED_LEN - 4;
+        let id_len = u32::from_le_bytes(bytes[at..].try_into().unwrap_or([0; 4]));
+        file.take(u64::from(id_len) + 8).read_to_end(&mut bytes)?;
+    }
+    Ok(bytes)
+}
+
+/// Decodes the valid records from `file`'s position, one at a time (so
+/// that the file is never held in memory beside its records), and returns
+/// them with the byte count they take.
+fn read_records(file: &mut File, header: &Header) -> std::io::Result<(Vec<Record>, u64)> {
+    let mut reader = std::io::BufReader::with_capacity(1 << 20, file);
+    let mut buf = vec![0u8; header.record_len()];
     let mut records = Vec::new();
-    let mut valid = len;
-    while valid + record <= bytes.len() {
-        match decode_record(&bytes[valid..valid + record], header.curve_len as usize) {
+    let mut valid = 0u64;
+    loop {
+        match reader.read_exact(&mut buf) {
+            Ok(()) => {}
+            Err(e) if e.kind() == ErrorKind::UnexpectedEof => break,
+            Err(e) => return Err(e),
+        }
+        match decode_record(&buf, header.curve_len as usize) {
             Some(r) => records.push(r),
             None => break,
         }
-        valid += record;
+        valid += buf.len() as u64;
     }
-    (records, valid)
+    Ok((records, valid))
 }
 
 /// How to open a checkpoint.
@@ -496,11 +519,12 @@ impl Checkpoint {
     /// differs; a file held by a live process is always refused, naming it.
     pub fn open(path: &Path, header: &Header, open: Open) -> Result<(Self, Vec<Record>)> {
         let (mut file, created) = open_locked(path)?;
-        let mut bytes = Vec::new();
-        if !created {
-            file.read_to_end(&mut bytes)
-                .with_context(|| format!("reading checkpoint {}", path.display()))?;
-        }
+        let reading = || format!("reading checkpoint {}", path.display());
+        let bytes = if created {
+            Vec::new()
+        } else {
+            read_header_bytes(&mut file).with_context(reading)?
+        };
         let mut records = Vec::new();
         let mut keep = 0;
         match parse_header(&bytes) {
@@ -552,9 +576,9 @@ impl Checkpoint {
                         path.display()
                     );
                 }
-                let (r, valid) = records_after(&bytes, &found, len);
+                let (r, valid) = read_records(&mut file, &found).with_context(reading)?;
                 records = r;
-                keep = valid;
+                keep = len + valid as usize;
             }
         }
         let writer = this_process();
@@ -658,24 +682,7 @@ pub fn read_back(path: &Path, records: bool) -> Result<Option<ReadBack>> {
         }
     };
     let reading = || format!("reading {}", path.display());
-    file.seek(SeekFrom::Start(0)).with_context(reading)?;
-    let mut bytes = Vec::new();
-    if records {
-        file.read_to_end(&mut bytes).with_context(reading)?;
-    } else {
-        (&mut file)
-            .take(FIXED_LEN as u64)
-            .read_to_end(&mut bytes)
-            .with_context(reading)?;
-        if bytes.len() == FIXED_LEN {
-            let at = FIXED_LEN - 4;
-            let id_len = u32::from_le_bytes(bytes[at..].try_into().unwrap_or([0; 4]));
-            (&mut file)
-                .take(u64::from(id_len) + 8)
-                .read_to_end(&mut bytes)
-                .with_context(reading)?;
-        }
-    }
+    let bytes = read_header_bytes(&mut file).with_context(reading)?;
     match parse_header(&bytes) {
         _ if bytes.is_empty() => Ok(None),
         Parsed::Incomplete => Ok(None),
@@ -683,9 +690,9 @@ pub fn read_back(path: &Path, records: bool) -> Result<Option<ReadBack>> {
             "{} cannot be read: {why}",
             path.display()
         ))),
-        Parsed::Header(header, len) => {
+        Parsed::Header(header, _) => {
             let records = if records {
-                records_after(&bytes, &header, len).0
+                read_records(&mut file, &header).with_context(reading)?.0
             } else {
                 Vec::new()
             };
