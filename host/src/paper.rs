@@ -287,7 +287,7 @@ fn single_runs(
         }
     } else {
         RunFigures {
-            by_speed: false,
+            by_speed: true,
             by_kind: true,
             speed_over_time: true,
         }

@@ -11,11 +11,14 @@
 //!
 //! Large inputs are reduced to what the pixels can show before drawing: a curve keeps, per pixel
 //! column, its first, lowest, highest and last point; a trajectory is simplified to a polyline
-//! that passes within 0.75 px of every sample (a lap at steady speed is one segment), each kept
-//! segment coloured by the mean speed of the samples it replaces, and consecutive segments of
-//! one colour drawn as one polyline. A 200-vehicle, 2401-sample ring diagram then renders (PNG
-//! and SVG) in under 0.1 s in a release build, with an SVG of about 0.2 MB; the heaviest SVG
-//! seen, 100 vehicles in stop-and-go over 400 samples, is about 2 MB.
+//! that passes within 0.75 px of every sample (a lap at steady speed is one segment). In a
+//! diagram coloured by speed the simplification runs only within one colour bin: the trajectory
+//! is first cut where its samples change bin, so every drawn segment has the colour of the
+//! samples it stands for (an average over a bend would paint a wave in its mean colour). In the
+//! SVG, the thin trajectory lines of one colour are then folded into one `<path>`.
+//! Measured on `stopgo paper` (release build): the speed-coloured 2.5 km ring, 100 vehicles in
+//! stop-and-go over 801 states, gives a PNG of about 0.8 MB and an SVG of about 1.2 MB; the
+//! 100-follower open road over 401 states, 0.23 MB and 0.55 MB.
 
 use std::sync::OnceLock;
 
@@ -176,7 +179,79 @@ pub fn line_panels(title: &str, panels: &[LineChart<'_>]) -> Result<Figure> {
 pub fn space_time(chart: &SpaceTime<'_>) -> Result<Figure> {
     let plan = SpaceTimePlan::new(chart)
         .with_context(|| format!("space-time diagram {:?}", chart.title))?;
-    render(&plan).with_context(|| format!("drawing space-time diagram {:?}", chart.title))
+    let mut figure =
+        render(&plan).with_context(|| format!("drawing space-time diagram {:?}", chart.title))?;
+    figure.svg = merge_thin_polylines(&figure.svg);
+    Ok(figure)
+}
+
+/// Folds every thin polyline of the SVG (no fill, full opacity, stroke width 1) into one
+/// `<path>` per colour, placed where that colour's first polyline was.
+///
+/// A speed-coloured diagram is tens of thousands of short polylines, one per run of samples in
+/// one colour bin, and each element costs about 90 bytes of attributes; as subpaths of one path
+/// they cost their coordinates only, which makes the SVG about four times smaller. What the
+/// merge changes is the stacking order of the thin lines of different colours, which a
+/// space-time diagram does not show: trajectories never cross (one lane, no overtaking) and
+/// the pieces of one trajectory only meet at their ends. The thicker highlighted vehicles and
+/// wave fronts are left as they were, on top.
+fn merge_thin_polylines(svg: &str) -> String {
+    const START: &str = "<polyline fill=\"none\" opacity=\"1\" stroke=\"";
+    const WIDTH_ATTR: &str = "\" stroke-width=\"1\" points=\"";
+    const END: &str = "\"/>";
+    enum Piece<'a> {
+        Text(&'a str),
+        Path(usize),
+    }
+    let mut pieces = Vec::new();
+    let mut paths: Vec<(&str, String)> = Vec::new();
+    let mut rest = svg;
+    while let Some(at) = rest.find(START) {
+        let after = &rest[at + START.len()..];
+        let parsed = after.find(WIDTH_ATTR).and_then(|w| {
+            let colour = &after[..w];
+            let points_from = w + WIDTH_ATTR.len();
+            let end = after[points_from..].find(END)? + points_from;
+            let simple = colour.len() == 7 && colour.starts_with('#');
+            simple.then_some((colour, &after[points_from..end], end + END.len()))
+        });
+        let Some((colour, points, consumed)) = parsed else {
+            // Not a thin polyline: keep it as it is.
+            pieces.push(Piece::Text(&rest[..at + START.len()]));
+            rest = after;
+            continue;
+        };
+        pieces.push(Piece::Text(&rest[..at]));
+        let index = match paths.iter().position(|(c, _)| *c == colour) {
+            Some(i) => i,
+            None => {
+                paths.push((colour, String::new()));
+                pieces.push(Piece::Path(paths.len() - 1));
+                paths.len() - 1
+            }
+        };
+        let d = &mut paths[index].1;
+        d.push('M');
+        d.push_str(points.trim_end());
+        rest = &after[consumed..];
+        // The element's own line break goes with it.
+        rest = rest.strip_prefix('\n').unwrap_or(rest);
+    }
+    pieces.push(Piece::Text(rest));
+    let mut out = String::with_capacity(svg.len() / 2);
+    for piece in pieces {
+        match piece {
+            Piece::Text(text) => out.push_str(text),
+            Piece::Path(i) => {
+                let (colour, d) = &paths[i];
+                out.push_str(&format!(
+                    "<path fill=\"none\" opacity=\"1\" stroke=\"{colour}\" stroke-width=\"1\" \
+                     d=\"{d}\"/>\n"
+                ));
+            }
+        }
+    }
+    out
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -232,7 +307,7 @@ fn encode_png(rgb: &[u8]) -> Result<Vec<u8>> {
     let mut encoder = png::Encoder::new(&mut png, WIDTH, HEIGHT);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
-    encoder.set_compression(png::Compression::Fast);
+    encoder.set_compression(png::Compression::Balanced);
     let mut writer = encoder.write_header().context("PNG header")?;
     writer.write_image_data(rgb).context("PNG data")?;
     writer.finish().context("PNG end")?;
@@ -498,13 +573,25 @@ fn band_outlines(x: &[f64], lower: &[f64], upper: &[f64]) -> Vec<Vec<(f64, f64)>
     outlines
 }
 
-/// A white canvas with `title` on top; returns the area below the title.
+/// A white canvas with `title` on top; returns the area below the title. A title too wide for
+/// the figure at [`TITLE_SIZE`] is set smaller (down to [`TICK_SIZE`]) rather than cut off.
 fn titled_canvas<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
 ) -> Result<DrawingArea<DB, Shift>> {
     root.fill(&WHITE).map_err(drawing_error)?;
-    root.titled(title, text(TITLE_SIZE)).map_err(drawing_error)
+    let room = root.dim_in_pixel().0.saturating_sub(4 * MARGIN);
+    let mut size = TITLE_SIZE;
+    while size > TICK_SIZE {
+        let (width, _) = root
+            .estimate_text_size(title, &text(size))
+            .map_err(drawing_error)?;
+        if width <= room {
+            break;
+        }
+        size -= 1;
+    }
+    root.titled(title, text(size)).map_err(drawing_error)
 }
 
 impl Plan for LinePlan<'_> {
@@ -1458,15 +1545,58 @@ mod tests {
         .unwrap();
         let doc = roxmltree::Document::parse(&figure.svg).unwrap();
         let hex = |c: RGBColor| format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2);
-        // The trajectory's polylines, in drawing order, with their colours and time extents.
-        let expected: Vec<String> = phases.iter().map(|p| hex(bin_colour(p.2))).collect();
-        let drawn: Vec<String> = doc
+        // The trajectory's thin paths: one per colour, one subpath per run of that colour.
+        let colours: Vec<String> = phases.iter().map(|p| hex(bin_colour(p.2))).collect();
+        let subpaths = |colour: &str| -> Vec<Vec<(f64, f64)>> {
+            doc.descendants()
+                .filter(|n| n.has_tag_name("path") && n.attribute("stroke") == Some(colour))
+                .flat_map(|n| {
+                    let d = n.attribute("d").unwrap().to_string();
+                    d.split('M')
+                        .filter(|s| !s.is_empty())
+                        .map(|s| {
+                            s.split_whitespace()
+                                .map(|p| {
+                                    let (x, y) = p.split_once(',').unwrap();
+                                    (x.parse().unwrap(), y.parse().unwrap())
+                                })
+                                .collect()
+                        })
+                        .collect::<Vec<_>>()
+                })
+                .collect()
+        };
+        let fast = subpaths(&colours[0]);
+        let slow = subpaths(&colours[1]);
+        let middle = subpaths(&colours[2]);
+        assert_eq!(
+            (fast.len(), slow.len(), middle.len()),
+            (2, 1, 1),
+            "{}",
+            figure.svg
+        );
+        // In time (pixel columns) the runs follow the phases: fast, slow, middle, fast again.
+        let span = |p: &[(f64, f64)]| (p[0].0, p[p.len() - 1].0);
+        let order = [
+            span(&fast[0]),
+            span(&slow[0]),
+            span(&middle[0]),
+            span(&fast[1]),
+        ];
+        for w in order.windows(2) {
+            assert_eq!(w[0].1, w[1].0, "runs join end to start: {order:?}");
+        }
+        assert!(order.iter().all(|(a, b)| b > a), "{order:?}");
+        // No polyline is left of those colours.
+        let leftover = doc
             .descendants()
             .filter(|n| n.has_tag_name("polyline"))
-            .filter_map(|n| n.attribute("stroke").map(str::to_uppercase))
-            .filter(|c| expected.contains(c))
-            .collect();
-        assert_eq!(drawn, expected, "{}", figure.svg.len());
+            .filter(|n| {
+                n.attribute("stroke")
+                    .is_some_and(|c| colours.contains(&c.to_string()))
+            })
+            .count();
+        assert_eq!(leftover, 0);
     }
 
     #[test]

@@ -300,9 +300,16 @@ pub fn trajectories_estimate(plan: &Plan) -> u64 {
 pub const FLOAT_FIELD_BYTES: u64 = 18;
 
 /// Bytes allowed for one figure, PNG and SVG together, in
-/// [`run_output_estimate`]: the heaviest seen, a 100-vehicle ring in
-/// stop-and-go coloured by speed, is under 4 MB.
-pub const FIGURE_BYTES: u64 = 4 << 20;
+/// [`run_output_estimate`]: 1 MB plus 32 bytes per vehicle-state drawn. On
+/// `stopgo paper`, the heaviest figure, the 100-vehicle ring in stop-and-go
+/// coloured by speed over 801 states (80,100 vehicle-states), is 2.0 MB
+/// against an allowance of 3.6 MB; its PNG is bounded by its pixels, its
+/// SVG grows with the states drawn.
+pub fn figure_estimate(plan: &Plan) -> u64 {
+    let vehicles = plan.vehicles as u64 + u64::from(!plan.is_ring());
+    let drawn = vehicles * ((plan.steps + 1) / figure_stride(plan) + 1);
+    1_000_000 + 32 * drawn
+}
 
 /// Most bytes `stopgo run` writes without `--force`: 500 MB.
 pub const MAX_RUN_OUTPUT_BYTES: u64 = 500_000_000;
@@ -339,7 +346,8 @@ fn megabytes(bytes: u64) -> String {
 pub fn run_output_estimate(plan: &Plan, figures_per_arm: u64) -> u64 {
     let arms = plan.arms.len() as u64;
     arms.saturating_mul(
-        trajectories_estimate(plan).saturating_add(figures_per_arm.saturating_mul(FIGURE_BYTES)),
+        trajectories_estimate(plan)
+            .saturating_add(figures_per_arm.saturating_mul(figure_estimate(plan))),
     )
 }
 
@@ -364,4 +372,34 @@ pub fn kernel_baseline(plan: &Plan, spread: bool) -> f64 {
         acc += sim.speeds()[0];
     }
     acc
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    #[test]
+    fn a_strided_copy_keeps_every_kth_state_and_the_last() {
+        let plan = Plan::new(
+            &Scenario::from_toml(
+                "road = \"ring\"\nring_length = 300\nvehicles = 10\nhorizon = 30\nwarmup = 0",
+                "test",
+            )
+            .unwrap(),
+        )
+        .unwrap();
+        assert_eq!(plan.steps, 20);
+        let (_, full) = record(&plan, 0, 0).unwrap();
+        let (_, copy) = record_into(&plan, 0, 0, 3, None).unwrap();
+        let kept: Vec<usize> = (0..=20).filter(|k| k % 3 == 0 || *k == 20).collect();
+        assert_eq!(kept.len(), 8);
+        let pick = |v: &[f64]| kept.iter().map(|&k| v[k]).collect::<Vec<f64>>();
+        assert_eq!(copy.time, pick(&full.time));
+        for (c, f) in copy.vehicles.iter().zip(&full.vehicles) {
+            assert_eq!((c.index, c.kind), (f.index, f.kind));
+            assert_eq!(c.position, pick(&f.position));
+            assert_eq!(c.speed, pick(&f.speed));
+        }
+    }
 }
