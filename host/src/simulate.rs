@@ -160,19 +160,25 @@ pub fn record(plan: &Plan, arm: usize, run: u64) -> Result<(RunResult, Trajector
 }
 
 /// Most vehicle-states (one vehicle at one recorded time) that the figures'
-/// copy of a streamed run holds: 2^22, about 70 MB of positions and speeds.
-/// A 1200-pixel space-time diagram cannot show more than a few thousand
-/// states per vehicle anyway.
-pub const FIGURE_STATES: u64 = 1 << 22;
+/// copy of a streamed run holds: 2^21, about 35 MB of positions and speeds,
+/// and an SVG of a few tens of MB at most.
+pub const FIGURE_STATES: u64 = 1 << 21;
+
+/// Most states per vehicle that the figures' copy holds: 4096, more than
+/// three per pixel column of a [`WIDTH`](crate::plot::WIDTH)-pixel figure
+/// (and more than the 2401 of the longest preset, which is drawn whole).
+pub const FIGURE_STATES_PER_VEHICLE: u64 = 4096;
 
 /// The stride of the figures' copy of a run: every `stride`-th state (and
-/// the last) is kept, so that at most about [`FIGURE_STATES`] vehicle-states
-/// are held. 1 (every state) for every run up to that size, which covers
-/// every preset.
+/// the last) is kept, so that at most [`FIGURE_STATES_PER_VEHICLE`] states
+/// per vehicle and about [`FIGURE_STATES`] vehicle-states in all are held.
+/// 1 (every state) for every preset. A longer run is drawn from its states
+/// at every `stride * tau` seconds: the speeds shown are samples of the run,
+/// never averages.
 pub fn figure_stride(plan: &Plan) -> u64 {
     let vehicles = plan.vehicles as u64 + u64::from(!plan.is_ring());
     let states = plan.steps + 1;
-    let per_vehicle = (FIGURE_STATES / vehicles).max(2);
+    let per_vehicle = (FIGURE_STATES / vehicles).clamp(2, FIGURE_STATES_PER_VEHICLE);
     states.div_ceil(per_vehicle).max(1)
 }
 

@@ -143,7 +143,14 @@ fn the_figures_copy_of_a_long_run_is_bounded() {
     let stride = figure_stride(&p);
     let kept = p.steps / stride + 2; // every stride-th state, and the last
     assert!(kept * 2048 <= FIGURE_STATES + 2 * 2048, "{stride} {kept}");
-    assert!(kept >= 1024, "enough states to draw: {kept}");
+    assert!(kept >= 1000, "enough states to draw: {kept}");
+    // A 200-vehicle ring over 100,000 steps keeps at most 4096 states per vehicle.
+    let p = plan(
+        "road = \"ring\"\nring_length = 6000\nvehicles = 200\nhorizon = 150000\n\
+         warmup = 0\nruns = 1",
+    );
+    let kept = (p.steps + 1).div_ceil(figure_stride(&p)) + 1;
+    assert!((2048..=4097).contains(&kept), "{kept}");
 }
 
 #[test]
