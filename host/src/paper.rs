@@ -1,4 +1,4 @@
-//! `stopgo paper`: every experiment of MODEL.md section 8, on the embedded
+//! `stopgo paper`: every experiment of docs/model.md §8, on the embedded
 //! presets, into one folder.
 //!
 //! Figures are named after the experiment (`fig1_space_time.png`,
@@ -190,6 +190,8 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
     let mut files: Vec<PathBuf> = Vec::new();
     let mut timings = serde_json::Map::new();
     let mut experiments = Vec::new();
+    // Every batch's checkpoint stays locked until the whole paper is written.
+    let mut checkpoints = Vec::new();
     for (i, plan) in plans.iter().enumerate() {
         let experiment = i as u32 + 1;
         let prefix = &prefixes[i];
@@ -203,6 +205,7 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
                     &command_line_batch(plan, threads, &ck, args.resume, &hint),
                 )?;
                 let (summaries, written) = write_batch_outputs(plan, &dir, prefix, &outcome)?;
+                checkpoints.extend(outcome.checkpoint);
                 files.extend(written);
                 summaries.iter().map(|s: &ArmSummary| s.headline).collect()
             }
@@ -219,7 +222,7 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
         experiments.push(metadata(plan, "paper")?);
     }
     let header = format!(
-        "# stopgo paper: headline numbers\n\nMODEL.md section 8 on the embedded presets \
+        "# stopgo paper: headline numbers\n\ndocs/model.md §8 on the embedded presets \
          (`stopgo scenario show NAME` prints each). Open road: the last follower's speed \
          standard deviation over the measurement window; ring: the cross-vehicle speed standard \
          deviation at the end of the horizon. Means over runs with Student-t 95 % confidence \
@@ -255,12 +258,8 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
         "files": names,
     });
     write_metadata(&dir, &meta)?;
-    for p in &prefixes {
-        let ck = checkpoint_path(&dir, p);
-        if ck.exists() {
-            std::fs::remove_file(&ck)
-                .with_context(|| format!("removing the finished checkpoint {}", ck.display()))?;
-        }
+    for ck in checkpoints {
+        ck.finish()?;
     }
     print!("{}", summary_markdown(&rows, ""));
     println!(

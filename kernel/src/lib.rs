@@ -46,15 +46,18 @@ pub mod noise;
 pub mod placement;
 pub mod sim;
 pub mod state;
+pub mod time;
 mod ziggurat_tables;
 
 #[cfg(test)]
 mod tests;
 
 pub use config::{
-    Config, Fleet, GroupAggregation, MAX_ANTICIPATION_DEPTH, Params, Placement, Road, VehicleKind,
+    Config, Fleet, GroupAggregation, MAX_ANTICIPATION_DEPTH, MAX_EXTENT, MAX_POSITION, MAX_SPEED,
+    MAX_STEPS, MAX_TIME_GAP, MIN_TIME_GAP, Params, Placement, Road, VehicleKind,
     check_leader_speed,
 };
 pub use error::{ConfigError, Field, StateError};
 pub use metrics::Metrics;
 pub use sim::{OVERLAP_TOLERANCE, Sim};
+pub use time::{STEP_TOLERANCE, whole_steps};
