@@ -1,7 +1,7 @@
 //! The simulation: state, the synchronous Newell step, and its observables.
 //!
 //! A [`Sim`] holds a fixed-capacity vehicle array and steps it by exactly one
-//! time gap `tau` per call (MODEL.md section 2). The host's batches and the
+//! time gap `tau` per call (docs/model.md §2). The host's batches and the
 //! FMU's `fmi2DoStep` both call [`Sim::step`]; neither has model logic of its
 //! own. Vehicles live in *slots*: slot `i` is follower `i + 1` on the open
 //! road (the exogenous leader is kept apart) and vehicle `i` on the ring.
@@ -66,7 +66,8 @@ pub struct Sim<const CAP: usize> {
 #[derive(Clone)]
 pub(crate) struct Scratch<const CAP: usize> {
     draws: Vec<f64, CAP>,
-    desired: Vec<f64, CAP>,
+    /// Also `decode`'s place to keep the saved spacings while it checks them.
+    pub(crate) desired: Vec<f64, CAP>,
 }
 
 impl<const CAP: usize> Scratch<CAP> {
@@ -104,7 +105,7 @@ impl<const CAP: usize> Sim<CAP> {
 
     /// Validates `config` and builds run `run_index` of the batch with master
     /// `seed`: placement from the run's placement stream, then the uniform
-    /// initial state of MODEL.md section 5.
+    /// initial state of docs/model.md §5.
     pub fn new(config: &Config<'_>, seed: u64, run_index: u64) -> Result<Self, ConfigError> {
         config.validate(CAP)?;
         let mut sim = Self::empty();
@@ -225,7 +226,7 @@ impl<const CAP: usize> Sim<CAP> {
     }
 
     /// Advances every vehicle from `t` to `t + tau`, synchronously: all
-    /// desired spacings come from the state at `t` (MODEL.md section 2).
+    /// desired spacings come from the state at `t` (docs/model.md §2).
     ///
     /// Draws exactly one standard normal per vehicle, in slot order, whether
     /// or not the vehicle is noisy. O(N + k N_MAV) per step for any mix.
@@ -234,7 +235,7 @@ impl<const CAP: usize> Sim<CAP> {
     /// spacings (own spacing, overwritten for the coupled slots), then a
     /// branch-free update over equal-length slices, which the compiler
     /// vectorises. A noiseless slot adds `0 * xi`, which leaves `V` bit for
-    /// bit as it is (`V` is never -0), so this is exactly MODEL.md's formula.
+    /// bit as it is (`V` is never -0), so this is docs/model.md §2's formula exactly.
     pub fn step(&mut self) {
         let p = self.params;
         let ring = matches!(self.road, Road::Ring { .. });
@@ -284,6 +285,25 @@ impl<const CAP: usize> Sim<CAP> {
     /// Brings spacings and group aggregates up to date with the positions,
     /// and records the new state in the metrics.
     pub(crate) fn observe(&mut self) {
+        self.refresh();
+        let mut min_spacing = self.metrics.min_spacing;
+        let mut overlaps = 0u64;
+        let overlap_below = self.params.min_spacing - OVERLAP_TOLERANCE;
+        for &s in self.spacing.iter() {
+            min_spacing = min(s, min_spacing);
+            overlaps += u64::from(s < overlap_below);
+        }
+        self.metrics.min_spacing = min_spacing;
+        self.metrics.overlaps += overlaps;
+        if self.steps >= self.warmup_steps {
+            self.metrics.record_speeds(&self.speed);
+        }
+    }
+
+    /// Brings spacings and group aggregates up to date with the positions
+    /// (the part of [`observe`](Self::observe) that is a function of the
+    /// state; `decode` checks a saved state against it).
+    pub(crate) fn refresh(&mut self) {
         let p = &self.params;
         let n = self.position.len();
         let ahead = match self.road {
@@ -295,13 +315,6 @@ impl<const CAP: usize> Sim<CAP> {
         spacing[0] = ahead - x[0];
         for i in 1..n {
             spacing[i] = x[i - 1] - x[i];
-        }
-        let mut min_spacing = self.metrics.min_spacing;
-        let mut overlaps = 0u64;
-        let overlap_below = p.min_spacing - OVERLAP_TOLERANCE;
-        for &s in spacing.iter() {
-            min_spacing = min(s, min_spacing);
-            overlaps += u64::from(s < overlap_below);
         }
         // The group is fixed at placement; skip the pass when there is none.
         if self.group_size > 0 {
@@ -321,11 +334,6 @@ impl<const CAP: usize> Sim<CAP> {
             Road::Ring { length } => length / n as f64,
             Road::Open { .. } => (self.leader_position - self.position[n - 1]) / n as f64,
         };
-        self.metrics.min_spacing = min_spacing;
-        self.metrics.overlaps += overlaps;
-        if self.steps >= self.warmup_steps {
-            self.metrics.record_speeds(&self.speed);
-        }
     }
 
     /// Number of steps taken.
