@@ -139,6 +139,26 @@ else
   cannot "win64 FMU: no Rust target x86_64-pc-windows-gnu or no mingw-w64"
 fi
 
+# What fmpy (tests/python's venv) reads from the archives: the platforms it
+# would offer.
+if [ -x .venv/bin/python ] && .venv/bin/python -c 'import fmpy' 2>/dev/null; then
+  want="['linux64']"
+  $win && want="['linux64', 'win64']"
+  .venv/bin/python - "$target/fmu" "$want" "$a64" <<'PY'
+import sys
+import fmpy
+fmus, want, a64 = sys.argv[1], sys.argv[2], sys.argv[3] == "true"
+checks = [("stopgo.fmu", want)] + ([("stopgo-aarch64.fmu", "['linux64']")] if a64 else [])
+for name, expected in checks:
+    found = str(fmpy.supported_platforms(f"{fmus}/{name}"))
+    if found != expected:
+        sys.exit(f"fmpy sees platforms {found} in {name}, not {expected}")
+    print(f"fmpy: {name}: {found}")
+PY
+else
+  cannot "fmpy's view of the FMUs: no .venv with fmpy (scripts/test.sh makes it)"
+fi
+
 step "FMU harness: linux64, win64 under Wine, aarch64 under qemu-user"
 harness_targets=()
 $win && harness_targets+=(--target x86_64-pc-windows-gnu)
