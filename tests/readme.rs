@@ -9,7 +9,27 @@
 
 use std::collections::BTreeMap;
 use stopgo_fmu::variables::{Causality, variables};
-use stopgo_host::scenario::FIELD_DOCS;
+use stopgo_host::scenario::Scenario;
+
+/// Every scenario field, as `stopgo scenario show` lists them: after the
+/// header, one block per field separated by blank lines, whose last line is
+/// `key = value` (or `# key = example` when unset).
+fn scenario_fields() -> Vec<String> {
+    let shown = Scenario::default()
+        .to_commented_toml()
+        .expect("the default scenario prints");
+    let fields: Vec<String> = shown
+        .split("\n\n")
+        .skip(1)
+        .filter_map(|block| {
+            let last = block.trim_end().lines().last()?;
+            let key = last.trim_start_matches("# ").split(" = ").next()?;
+            Some(key.to_owned())
+        })
+        .collect();
+    assert!(fields.len() > 20, "scenario show lists only {fields:?}");
+    fields
+}
 
 /// The names in backticks in `cell`.
 fn backticked(cell: &str) -> Vec<String> {
@@ -79,8 +99,9 @@ fn the_fmu_table_lists_every_scenario_field_once() {
             *listed.entry(name).or_default() += 1;
         }
     }
-    for (field, _) in FIELD_DOCS {
-        match listed.get(*field) {
+    let fields = scenario_fields();
+    for field in &fields {
+        match listed.get(field.as_str()) {
             None => panic!("scenario field `{field}` is not in the README's FMU table"),
             Some(&n) if n > 1 => panic!("scenario field `{field}` is listed {n} times"),
             Some(_) => {}
@@ -88,7 +109,7 @@ fn the_fmu_table_lists_every_scenario_field_once() {
     }
     for name in listed.keys() {
         assert!(
-            FIELD_DOCS.iter().any(|(f, _)| f == name),
+            fields.contains(name),
             "the README's FMU table names `{name}`, which is no scenario field"
         );
     }
