@@ -6,8 +6,9 @@
 #
 # Each target starts from its corpus in fuzz/corpus/TARGET (not tracked), the
 # hand-made starting inputs in fuzz/seeds/TARGET and the inputs kept in
-# fuzz/regressions/TARGET (both tracked). A crash stops that
-# target; its input is in fuzz/artifacts/TARGET/. To keep it as a regression
+# fuzz/regressions/TARGET (both tracked). libFuzzer runs in fork mode and
+# keeps going after a crash, so the counts cover the whole time; every
+# crashing input is saved in fuzz/artifacts/TARGET/. To keep it as a regression
 # test, copy it to fuzz/regressions/TARGET/ (tests/fuzz_regressions.rs replays
 # every file there in the normal test suite) and fix the bug.
 # Exit status: 0 when no target crashed, 1 otherwise, 2 on bad usage.
@@ -50,15 +51,23 @@ for t in "${targets[@]}"; do
   before=$(find "$artifacts" -type f | wc -l)
   status=ok
   # -timeout: an input taking over 10 s is a hang; -rss_limit_mb: 2 GB.
+  # One forked worker, restarted after each crash, hang or out-of-memory.
   if ! cargo +nightly fuzz run "$t" "$corpus" "fuzz/seeds/$t" "fuzz/regressions/$t" -- \
       -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
-      -print_final_stats=1 >"$logs/$t.log" 2>&1; then
+      -fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1 \
+      >"$logs/$t.log" 2>&1; then
     status=FAILED
-    failed=1
   fi
   after=$(find "$artifacts" -type f | wc -l)
-  execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$logs/$t.log" | tail -n 1)
+  # The fork-mode parent reports "#EXECS: cov: ... crash: C ..." lines.
+  execs=$(sed -n 's/^#\([0-9][0-9]*\): cov:.*/\1/p' "$logs/$t.log" | tail -n 1)
   crashes=$((after - before))
+  if [ "$crashes" -gt 0 ]; then
+    status=FAILED
+  fi
+  if [ "$status" != ok ]; then
+    failed=1
+  fi
   results+=("$(printf '%-16s %14s %8s  %s' "$t" "${execs:-?}" "$crashes" "$status")")
   if [ "$status" != ok ]; then
     echo "---- $t: last lines of the fuzzer's output" >&2
