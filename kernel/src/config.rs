@@ -174,6 +174,7 @@ impl Sigma {
         let (first, last) = (points[0], points[points.len() - 1]);
         // `!(speed > first)` also takes a NaN speed (only a corrupt state,
         // refused by decode's checks, can hold one) to the first point.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)] // the NaN case is the point
         if !(speed > first.0) {
             return first.1;
         }
@@ -191,16 +192,21 @@ impl Sigma {
     }
 
     /// Checks the points: speeds finite and strictly increasing, sigmas
-    /// finite and `>= 0`; the error names the first offending point.
+    /// finite and `>= 0`, and a finite slope between neighbours (so that
+    /// [`at`](Self::at) is finite at every speed: `(speed - lo) * slope`
+    /// stays within the segment's sigma range); the error names the first
+    /// offending point.
     fn validate(&self) -> Result<(), ConfigError> {
-        let mut previous = f64::NEG_INFINITY;
+        let mut previous = (f64::NEG_INFINITY, 0.0);
         for (index, &(speed, sigma)) in self.points().iter().enumerate() {
             let problem = if !speed.is_finite() {
                 Some("speed is not finite")
-            } else if index > 0 && speed <= previous {
+            } else if index > 0 && speed <= previous.0 {
                 Some("speeds must be strictly increasing")
             } else if !(sigma.is_finite() && (0.0..=MAX_SPEED).contains(&sigma)) {
                 Some("sigma must be finite, >= 0 and <= MAX_SPEED = 1000")
+            } else if index > 0 && !((sigma - previous.1) / (speed - previous.0)).is_finite() {
+                Some("the slope from the previous point must be finite (speeds too close)")
             } else {
                 None
             };
@@ -213,7 +219,7 @@ impl Sigma {
                     problem,
                 });
             }
-            previous = speed;
+            previous = (speed, sigma);
         }
         Ok(())
     }

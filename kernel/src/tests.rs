@@ -540,13 +540,42 @@ fn saved_states() -> Vec<S> {
     open.fleet.mpr = 0.25;
     open.params.sigma = crate::Sigma::constant(2.0);
     open.warmup_steps = 30;
+    // Stop-and-go on an HV ring: braking fronts and wave pairs, in
+    // conservative mode with a sigma table.
+    let mut waves = Config::ring(1000.0, 40);
+    waves.params.guard = crate::GuardMode::Conservative;
+    waves.params.sigma = crate::Sigma::table(&[(0.0, 0.5), (10.0, 1.0), (25.0, 0.75)]).unwrap();
+    let mut off = Config::ring(400.0, 30);
+    off.fleet.kind = VehicleKind::Fcv;
+    off.fleet.mpr = 0.5;
+    off.params.guard = crate::GuardMode::Off;
     let mut states = Vec::new();
-    for (config, steps) in [(ring, 50), (open, 40), (open, 10)] {
+    for (config, steps) in [
+        (ring, 50),
+        (open, 40),
+        (open, 10),
+        (waves, 1500),
+        (off, 200),
+    ] {
         let mut sim = S::new(&config, 77, 2).unwrap();
         sim.run(steps);
         states.push(sim);
     }
     states
+}
+
+#[test]
+fn the_saved_states_cover_every_field() {
+    let states = saved_states();
+    let waves = &states[3].metrics;
+    assert!(waves.wave_pairs > 0 && waves.front_armed.iter().any(|&a| !a));
+    assert!(waves.front.iter().any(|&f| f != crate::wave::NO_FRONT));
+    assert!(states[3].params.sigma.constant_value().is_none());
+    assert!(states[4].metrics.overlaps > 0);
+    assert!(states.iter().any(|s| s.metrics.guard_activations > 0));
+    assert!(states.iter().any(|s| s.metrics.stopped_vehicle_steps > 0));
+    assert!(states.iter().any(|s| s.group_size > 0));
+    assert!(states.iter().any(|s| s.metrics.window_count == 0));
 }
 
 fn encoded(sim: &S) -> Vec<u8> {
@@ -686,7 +715,7 @@ fn the_frame_is_checked() {
 fn crafted_states_are_refused_naming_the_field() {
     type Craft = fn(&mut S);
     #[rustfmt::skip]
-    let cases: [(Craft, &str); 34] = [
+    let cases: [(Craft, &str); 39] = [
         (|s| s.steps = crate::MAX_STEPS + 1, "steps"),
         (|s| s.steps = u64::MAX, "steps"),
         (|s| s.metrics.vehicle_steps = u64::MAX - 3, "vehicle_steps"),
@@ -721,6 +750,11 @@ fn crafted_states_are_refused_naming_the_field() {
         (|s| s.metrics.wave_pairs = u64::MAX, "wave_pairs"),
         (|s| s.metrics.wave_dt = f64::NAN, "wave_dx/wave_dt"),
         (|s| s.metrics.front[2].time = f64::INFINITY, "front_time/front_position"),
+        (|s| s.metrics.front[2].position = -1.0, "front_time/front_position"),
+        (|s| s.metrics.guard_fallbacks = s.steps + 1, "guard_fallbacks"),
+        (|s| { s.metrics.wave_pairs = 1; s.metrics.wave_dx = f64::INFINITY; s.metrics.wave_dt = 1.0 }, "wave_dx/wave_dt"),
+        (|s| s.params.sigma = crate::Sigma::table(&[(5.0, 1.0), (1.0, 1.0)]).unwrap(), "sigma"),
+        (|s| s.params.sigma = crate::Sigma::constant(1e308), "sigma"),
     ];
     for sim in saved_states() {
         assert!(S::decode(&encoded(&sim)).is_ok());
@@ -971,6 +1005,12 @@ fn every_accepted_config_stays_finite() {
         &[-0.0, 0.0, 5e-324, 0.25, 50.0, 1000.0],
         &[1000.1, 1e308, INF, NAN, -0.1],
     );
+    let table_speeds: (&[f64], &[f64]) = (
+        &[
+            -1e308, 0.0, 5e-324, 1e-310, 1e-3, 5.0, 12.5, 25.0, 1000.0, 1e308,
+        ],
+        &[INF, NAN],
+    );
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(0x5EED);
     // One field in eight takes a value beyond its bounds.
     let mut pick = |(inside, beyond): (&[f64], &[f64])| {
@@ -998,7 +1038,19 @@ fn every_accepted_config_stays_finite() {
         p.free_flow_speed = pick(speeds);
         p.jam_spacing = pick(lengths);
         p.time_gap = pick(gaps);
-        p.sigma = crate::Sigma::constant(pick(sigmas));
+        p.sigma = if case % 4 == 3 {
+            // A table of 2 to 4 points, speeds in increasing order (some
+            // subnormally close, or equal: refused).
+            let count = 2 + (case as usize / 4) % 3;
+            let mut points = [(0.0, 0.0); 4];
+            for point in points.iter_mut().take(count) {
+                *point = (pick(table_speeds), pick(sigmas));
+            }
+            points[..count].sort_by(|a, b| a.0.total_cmp(&b.0));
+            crate::Sigma::table(&points[..count]).unwrap()
+        } else {
+            crate::Sigma::constant(pick(sigmas))
+        };
         p.min_spacing = pick(lengths);
         p.guard = crate::GuardMode::ALL[(case % 3) as usize];
         p.anticipation_depth = 1 + (case as usize / 4) % vehicles.min(3);
@@ -1049,6 +1101,8 @@ fn every_accepted_config_stays_finite() {
                 && sim.group_spacing.is_finite()
                 && sim.mean_spacing.is_finite()
                 && m.min_spacing().is_finite()
+                && m.wave_dx.is_finite()
+                && m.wave_dt.is_finite()
                 && sim.speed_spread().is_finite();
             assert!(finite, "case {case} step {step}: {config:?}");
         }
@@ -1192,4 +1246,73 @@ fn fast_path_share_of_the_tables() {
     let n = f64::from(words);
     let sd = libm::sqrt(n * all * (1.0 - all));
     assert!((fast - n * all).abs() < 5.0 * sd, "{fast} of {n}");
+}
+
+/// A sigma table that `validate` accepts gives a finite sigma, within the
+/// range of its points, at every speed: at the points, one ulp either side,
+/// between them and beyond. Tables whose slope overflows (speeds closer than
+/// their sigmas allow) are refused.
+#[test]
+fn accepted_sigma_tables_are_finite_everywhere() {
+    let speeds = [
+        0.0, 5e-324, 1e-310, 1e-300, 1e-3, 5.0, 12.5, 25.0, 1000.0, 1e308,
+    ];
+    let sigmas = [0.0, 5e-324, 0.25, 1.0, 1000.0];
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(0x516A);
+    let mut accepted = 0;
+    for case in 0..3000u32 {
+        let count = 2 + (case as usize % 4);
+        let mut points = [(0.0f64, 0.0f64); 5];
+        for point in points.iter_mut().take(count) {
+            let r = rng.next_u64();
+            *point = (
+                speeds[(r % speeds.len() as u64) as usize],
+                sigmas[((r >> 16) % sigmas.len() as u64) as usize],
+            );
+        }
+        points[..count].sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut config = Config::open_road(4);
+        config.params.sigma = crate::Sigma::table(&points[..count]).unwrap();
+        if config.validate(8).is_err() {
+            continue;
+        }
+        accepted += 1;
+        let table = config.params.sigma;
+        let (low, high) = points[..count]
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(l, h), p| {
+                (l.min(p.1), h.max(p.1))
+            });
+        let mut probes = Vec::new();
+        for w in points[..count].windows(2) {
+            probes.push(w[0].0 + (w[1].0 - w[0].0) / 2.0);
+        }
+        for p in &points[..count] {
+            for bits in [
+                p.0.to_bits().wrapping_sub(1),
+                p.0.to_bits(),
+                p.0.to_bits() + 1,
+            ] {
+                probes.push(f64::from_bits(bits));
+            }
+        }
+        probes.extend([0.0, 5e-324, 1e-305, 12.0, 25.0, 1000.0]);
+        for v in probes.into_iter().filter(|v| v.is_finite()) {
+            let sigma = table.at(v);
+            // Interpolation rounds: allow one part in 1e12 of the range.
+            let slack = 1e-12 * high;
+            assert!(
+                sigma.is_finite() && sigma >= low - slack && sigma <= high + slack,
+                "{:?} at {v}: {sigma}",
+                &points[..count]
+            );
+        }
+    }
+    assert!(accepted > 300, "{accepted} accepted");
+    // Subnormally close speeds with different sigmas: an infinite slope.
+    let mut config = Config::open_road(4);
+    config.params.sigma = crate::Sigma::table(&[(0.0, 0.0), (1e-310, 1000.0)]).unwrap();
+    let err = config.validate(8).unwrap_err();
+    assert_eq!(err.field(), Field::Sigma);
+    assert!(std::format!("{err}").contains("slope"), "{err}");
 }
