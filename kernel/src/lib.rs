@@ -45,8 +45,9 @@
 
 // The model's bits are defined by IEEE-754 double arithmetic, one rounding
 // per operation. x87 floating point (x86 without SSE2, e.g. i586) rounds to
-// 80-bit extended precision first and changes 20 of the 28 golden
-// trajectories, so such a target is refused rather than silently different.
+// 80-bit extended precision first and changed 20 of the 28 golden
+// trajectories of the time (measured on i586, before the guard modes), so
+// such a target is refused rather than silently different.
 #[cfg(all(target_arch = "x86", not(target_feature = "sse2")))]
 compile_error!(
     "stopgo-kernel supports IEEE double targets only: this x86 target has no SSE2, so f64 \
