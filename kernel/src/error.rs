@@ -261,10 +261,13 @@ impl fmt::Display for ConfigError {
                 problem,
             } => write!(
                 f,
-                "sigma point {index} of {points} (speed {speed}, sigma {sigma}) is invalid: \
+                "sigma point {index} of {points} (speed {}, sigma {}) is invalid: \
                  {problem}; allowed are 1 to {} points with finite, strictly increasing speeds \
-                 and finite sigmas >= 0",
-                crate::config::MAX_SIGMA_POINTS
+                 and sigmas 0 to {}, with a finite slope between neighbours",
+                Short(speed),
+                Short(sigma),
+                crate::config::MAX_SIGMA_POINTS,
+                Short(crate::config::MAX_SPEED),
             ),
             Self::OpenRoadOnly { field } => {
                 write!(
