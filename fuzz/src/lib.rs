@@ -221,12 +221,14 @@ pub fn config_sim(data: &[u8]) {
 
 /// Target `state_decode`: kernel state bytes -> `Sim::decode`. The first
 /// byte picks raw bytes (even) or a valid state of the configuration the
-/// input describes with byte flips applied (odd), so that the fuzzer also
-/// reaches the fields behind the header. Property: decode returns an error,
+/// input describes with byte flips applied (odd; with bit 1 also set, the
+/// CRC-32 is recomputed after the flips), so that the fuzzer also reaches
+/// the field checks behind the header and the checksum. Property: decode returns an error,
 /// or a state that re-encodes to a state that decodes, and both step alike.
 pub fn state_decode(data: &[u8]) {
     let mut input = Input::new(data);
-    let bytes = if input.u8() % 2 == 0 {
+    let mode = input.u8();
+    let bytes = if mode % 2 == 0 {
         input.rest().to_vec()
     } else {
         let mut positions = Vec::new();
@@ -237,6 +239,13 @@ pub fn state_decode(data: &[u8]) {
         sim.run(u64::from(input.u8() % 16));
         let mut bytes = encoded(&sim);
         flip_bytes(&mut input, &mut bytes);
+        // With bit 1 set, recompute the CRC-32 after the flips, so that the
+        // field checks behind it, not the checksum, must refuse the bytes.
+        if mode & 2 != 0 && bytes.len() >= 4 {
+            let end = bytes.len() - 4;
+            let crc = stopgo_kernel::state::crc32(&bytes[..end]);
+            bytes[end..].copy_from_slice(&crc.to_le_bytes());
+        }
         bytes
     };
     if let Ok(sim) = Sim::<CAP>::decode(&bytes) {
