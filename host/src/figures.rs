@@ -91,17 +91,10 @@ pub fn arm_words(arm: &Arm, vehicles: usize) -> String {
 }
 
 /// The title of one run's figures: `Ring road 2.5 km, 100 vehicles, MAV 2 %
-/// (2 vehicles): run 0`, saying so when a long run is drawn from every k-th
-/// state ([`figure_stride`](crate::simulate::figure_stride)).
+/// (2 vehicles): run 0`.
 pub fn run_title(plan: &Plan, arm: usize, run: u64) -> String {
-    let stride = crate::simulate::figure_stride(plan);
-    let drawn = if stride > 1 {
-        format!(" (every {stride}th state drawn)")
-    } else {
-        String::new()
-    };
     format!(
-        "{}, {}: run {run}{drawn}",
+        "{}, {}: run {run}",
         road_words(plan),
         arm_words(&plan.arms[arm], plan.vehicles)
     )
