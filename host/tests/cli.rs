@@ -505,6 +505,7 @@ fn paper_writes_every_figure_and_the_summary() {
         "fig3_curves",
         "fig4_curves_mpr1pct",
         "fig4_curves_mpr2pct",
+        "fig5_space_time_all-HV",
         "fig5_space_time_by_kind_all-HV",
         "fig5_space_time_by_kind_MAV-2pct",
         "fig5_speed_over_time_FCAV-2pct",
