@@ -9,9 +9,7 @@
 //! given against [`guid`].
 
 use crate::logging::Category;
-use crate::variables::{
-    Causality, ENUMERATION_TYPES, Initial, Value, ValueType, Variable, variables,
-};
+use crate::variables::{Causality, Initial, Value, ValueType, Variable, variables};
 use std::fmt::Write;
 use std::sync::LazyLock;
 use stopgo_kernel::Params;
@@ -88,8 +86,8 @@ pub fn format_value(value: &Value) -> String {
 
 fn type_element(var: &Variable) -> String {
     let mut attrs = String::new();
-    if let ValueType::Enumeration(ty) = var.value_type {
-        let _ = write!(attrs, " declaredType=\"{}\"", ty.name);
+    if let Some(codes) = &var.codes {
+        let _ = write!(attrs, " min=\"{}\" max=\"{}\"", codes.min(), codes.max());
     }
     if let Some(unit) = var.unit {
         let _ = write!(attrs, " unit=\"{}\"", escape(unit));
@@ -102,7 +100,6 @@ fn type_element(var: &Variable) -> String {
         ValueType::Integer => "Integer",
         ValueType::Boolean => "Boolean",
         ValueType::String => "String",
-        ValueType::Enumeration(_) => "Enumeration",
     };
     format!("<{name}{attrs}/>")
 }
@@ -135,24 +132,7 @@ fn render(guid: &str) -> String {
          <Unit name=\"m/s\"><BaseUnit m=\"1\" s=\"-1\"/></Unit>\n    \
          <Unit name=\"s\"><BaseUnit s=\"1\"/></Unit>\n  </UnitDefinitions>\n",
     );
-    x.push_str("  <TypeDefinitions>\n");
-    for ty in ENUMERATION_TYPES {
-        let _ = writeln!(
-            x,
-            "    <SimpleType name=\"{}\">\n      <Enumeration>",
-            ty.name
-        );
-        for (name, value, description) in ty.items {
-            let _ = writeln!(
-                x,
-                "        <Item name=\"{}\" value=\"{value}\" description=\"{}\"/>",
-                escape(name),
-                escape(description)
-            );
-        }
-        x.push_str("      </Enumeration>\n    </SimpleType>\n");
-    }
-    x.push_str("  </TypeDefinitions>\n  <LogCategories>\n");
+    x.push_str("  <LogCategories>\n");
     for c in Category::ALL {
         let _ = writeln!(
             x,
@@ -225,13 +205,28 @@ pub fn documentation_html() -> String {
          here gives the same bits as <code>stopgo run</code> with the same scenario, seed and \
          run index.</p>\n\
          <h2>Stepping</h2>\n<ul>\
-         <li>The internal step is the time gap <code>time_gap</code> (default {tau} s); the model \
-         is not sub-stepped. Every communication step must be a whole multiple of it (relative \
-         tolerance {tol:e}), otherwise <code>fmi2DoStep</code> returns fmi2Error. Time is \
-         <code>start + steps * time_gap</code>.</li>\
-         <li>The input <code>leader_speed</code> (open road only; ignored on the ring) is held \
-         over each communication step. If it is never set, the leader drives at \
-         V(initial_spacing).</li>\
+         <li>The kernel's step is the time gap <code>time_gap</code> (default {tau} s, at \
+         least {min_tau} s) and is never sub-stepped: the kernel steps at the instants \
+         <code>startTime + k * time_gap</code>. <code>fmi2DoStep(t, h)</code> accepts any \
+         <code>h &gt; 0</code>, moves the FMU's time to <code>t + h</code> and runs every kernel \
+         step whose instant lies in <code>(t, t + h]</code>; outputs hold between instants. An \
+         instant counts as reached when it is at most <code>{tol:e} * time_gap</code> (plus a \
+         few ulps of the times) after <code>t + h</code>; the same tolerance applies to \
+         <code>currentCommunicationPoint</code>. At the instants the outputs are those of \
+         <code>stopgo run</code>, bit for bit.</li>\
+         <li>Bounded work: one <code>fmi2DoStep</code> takes at most <code>max_kernel_steps</code> \
+         kernel steps (default {max_steps}); a longer step, a step of 0 or less, or one with \
+         <code>t + h == t</code> in floating point returns fmi2Error and changes nothing.</li>\
+         <li>The input <code>leader_speed</code> (open road only; ignored on the ring, but \
+         checked alike) is sampled at each instant: a value set at an instant is that \
+         instant's, a value set between instants takes effect at the next one. The leader \
+         drives at the input's value, its start value until set: V(22 m) = 9.667 m/s, whatever \
+         <code>initial_spacing</code> is (set it to V(initial_spacing) for an equilibrium start \
+         with another spacing, as <code>stopgo run</code> does by default).</li>\
+         <li>Choice parameters (<code>road</code>, <code>kind</code>, <code>placement</code>, \
+         <code>group_aggregation</code>) are Integer codes with <code>min</code>, \
+         <code>max</code> and the codes listed in their description, so that importers that \
+         ignore Enumerations (libcosim, Ecos) can set them.</li>\
          <li>Parameters are checked at <code>fmi2ExitInitializationMode</code>; an invalid value \
          gives fmi2Error and a log line naming the variable, the value and what is allowed.</li>\
          <li>FMU states can be got, set, serialized and deserialized (versioned byte format).</li>\
@@ -245,6 +240,8 @@ pub fn documentation_html() -> String {
          <h2>Log categories</h2>\n<ul>",
         version = env!("CARGO_PKG_VERSION"),
         tol = crate::instance::STEP_TOLERANCE,
+        min_tau = crate::instance::MIN_TIME_GAP,
+        max_steps = crate::variables::DEFAULT_MAX_KERNEL_STEPS,
         cap = crate::variables::CAPACITY,
     );
     for c in Category::ALL {
@@ -270,17 +267,9 @@ pub fn documentation_html() -> String {
             .strip_suffix("[0]")
             .map(|n| format!("{n}[0..={}]", crate::variables::CAPACITY))
             .unwrap_or_else(|| var.name.clone());
-        let ty = match var.value_type {
-            ValueType::Enumeration(t) => format!(
-                "{} ({})",
-                t.name,
-                t.items
-                    .iter()
-                    .map(|(n, v, _)| format!("{v} = {n}"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
-            other => other.access().name().to_owned(),
+        let ty = match &var.codes {
+            Some(codes) => format!("Integer ({})", codes.listing()),
+            None => var.value_type.access().name().to_owned(),
         };
         let _ = writeln!(
             h,

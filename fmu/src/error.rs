@@ -61,13 +61,29 @@ pub enum FmuError {
         given: f64,
         /// The FMU's time.
         expected: f64,
+        /// The largest difference accepted, s.
+        tolerance: f64,
     },
-    /// The communication step is not a whole multiple of tau.
+    /// The communication step size is zero, negative or not finite.
     StepSize {
         /// The step given, s.
         step: f64,
-        /// The time gap tau, s.
-        tau: f64,
+    },
+    /// `t + h == t` in floating point: the step would not advance time.
+    StepTooSmall {
+        /// The current communication point.
+        time: f64,
+        /// The step given, s.
+        step: f64,
+    },
+    /// The step needs more kernel steps than `max_kernel_steps` allows.
+    TooManySteps {
+        /// Where the step would end, s.
+        end: f64,
+        /// Kernel steps it would take (as a float: it may exceed any integer type).
+        needed: f64,
+        /// The limit, `max_kernel_steps`.
+        limit: u64,
     },
     /// The step would pass the stop time given to fmi2SetupExperiment.
     BeyondStopTime {
@@ -76,12 +92,27 @@ pub enum FmuError {
         /// The stop time, s.
         stop: f64,
     },
-    /// A start time that is not finite.
+    /// A start or stop time that is not finite.
     InvalidTime {
         /// Which time.
         what: &'static str,
         /// The value.
         value: f64,
+    },
+    /// fmi2SetupExperiment with a stop time before the start time.
+    StopBeforeStart {
+        /// The start time.
+        start: f64,
+        /// The stop time.
+        stop: f64,
+    },
+    /// The start time is so large that the kernel's instants cannot be told
+    /// apart in floating point.
+    StartTooLarge {
+        /// The start time.
+        start: f64,
+        /// The time gap.
+        tau: f64,
     },
     /// A saved FMU state could not be read.
     State(StateError),
@@ -136,24 +167,64 @@ impl fmt::Display for FmuError {
                 allowed,
             } => write!(f, "{name} = {value} is invalid: allowed is {allowed}"),
             Self::Config(e) => write!(f, "{e}"),
-            Self::CommunicationPoint { given, expected } => write!(
+            Self::CommunicationPoint {
+                given,
+                expected,
+                tolerance,
+            } => write!(
                 f,
-                "currentCommunicationPoint = {given} is not the FMU's time {expected}"
+                "currentCommunicationPoint = {} is not the FMU's time {}: allowed is a \
+                 difference of at most {}",
+                short(*given),
+                short(*expected),
+                short(*tolerance)
             ),
-            Self::StepSize { step, tau } => write!(
+            Self::StepSize { step } => write!(
                 f,
-                "communicationStepSize = {step} is invalid: allowed are whole multiples of \
-                 time_gap = {tau} (relative tolerance {:e})",
-                crate::instance::STEP_TOLERANCE
+                "communicationStepSize = {} is invalid: allowed is a finite step > 0",
+                short(*step)
+            ),
+            Self::StepTooSmall { time, step } => write!(
+                f,
+                "communicationStepSize = {} is invalid at time {}: time + step == time in \
+                 floating point, so the step would not advance time",
+                short(*step),
+                short(*time)
+            ),
+            Self::TooManySteps { end, needed, limit } => write!(
+                f,
+                "the step to time {} needs {} kernel steps: allowed is at most \
+                 max_kernel_steps = {limit} per fmi2DoStep (a parameter); take shorter \
+                 communication steps or raise max_kernel_steps",
+                short(*end),
+                short(*needed)
             ),
             Self::BeyondStopTime { end, stop } => write!(
                 f,
-                "the step would end at {end}, beyond the stop time {stop} set in \
-                 fmi2SetupExperiment"
+                "the step would end at {}, beyond the stop time {} set in fmi2SetupExperiment",
+                short(*end),
+                short(*stop)
             ),
-            Self::InvalidTime { what, value } => {
-                write!(f, "{what} = {value} is invalid: allowed is a finite time")
-            }
+            Self::InvalidTime { what, value } => write!(
+                f,
+                "{what} = {} is invalid: allowed is a finite time",
+                short(*value)
+            ),
+            Self::StopBeforeStart { start, stop } => write!(
+                f,
+                "stopTime = {} is before startTime = {}: allowed is stopTime >= startTime",
+                short(*stop),
+                short(*start)
+            ),
+            Self::StartTooLarge { start, tau } => write!(
+                f,
+                "startTime = {} is too large for time_gap = {}: the kernel's instants \
+                 startTime + k time_gap cannot be resolved in floating point (allowed is \
+                 |startTime| * 4 * 2^-52 <= {:e} * time_gap)",
+                short(*start),
+                short(*tau),
+                crate::instance::STEP_TOLERANCE
+            ),
             Self::State(e) => write!(f, "{e}"),
             Self::StateFormat(what) => write!(f, "not a valid stopgo FMU state: {what}"),
             Self::UnknownState => {
@@ -182,6 +253,30 @@ impl fmt::Display for FmuError {
 
 impl std::error::Error for FmuError {}
 
+/// A float for a message, at most 24 characters: Rust's shortest
+/// round-trip form, in scientific notation when the plain form is longer
+/// (`5e-324`, not 330 digits).
+pub fn short(value: f64) -> String {
+    let plain = format!("{value}");
+    if plain.len() <= 24 {
+        plain
+    } else {
+        format!("{value:e}")
+    }
+}
+
+/// Longest echoed input in a message, in characters.
+pub const ECHO_LIMIT: usize = 200;
+
+/// `text` for a message: cut after [`ECHO_LIMIT`] characters, saying how
+/// long it was.
+pub fn echo(text: &str) -> String {
+    match text.char_indices().nth(ECHO_LIMIT) {
+        None => text.to_owned(),
+        Some((at, _)) => format!("{}... ({} bytes in all)", &text[..at], text.len()),
+    }
+}
+
 impl From<ConfigError> for FmuError {
     fn from(e: ConfigError) -> Self {
         Self::Config(e)
@@ -191,5 +286,45 @@ impl From<ConfigError> for FmuError {
 impl From<StateError> for FmuError {
     fn from(e: StateError) -> Self {
         Self::State(e)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn floats_in_messages_are_short() {
+        for v in [
+            5e-324,
+            f64::MAX,
+            -f64::MAX,
+            1.0 / 3.0,
+            f64::NAN,
+            f64::INFINITY,
+            1e20,
+            1e-300,
+            0.1 + 0.2,
+        ] {
+            let s = short(v);
+            assert!(s.len() <= 24, "{s}");
+            if v.is_finite() {
+                assert_eq!(s.parse::<f64>().unwrap().to_bits(), v.to_bits(), "{s}");
+            }
+        }
+        assert_eq!(short(1.5), "1.5");
+        assert_eq!(short(5e-324), "5e-324");
+    }
+
+    #[test]
+    fn echoed_input_is_cut() {
+        assert_eq!(echo("1, 2"), "1, 2");
+        let long = "x".repeat(1 << 20);
+        let e = echo(&long);
+        assert!(e.len() < 240, "{}", e.len());
+        assert!(e.ends_with("(1048576 bytes in all)"), "{e}");
+        // Cut on a character boundary.
+        let wide = "é".repeat(300);
+        assert!(echo(&wide).starts_with(&"é".repeat(200)));
     }
 }

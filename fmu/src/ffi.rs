@@ -33,6 +33,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr::null_mut;
 
 const OK: fmi2Status = fmi2Status_fmi2OK;
+const DISCARD: fmi2Status = fmi2Status_fmi2Discard;
 const ERROR: fmi2Status = fmi2Status_fmi2Error;
 const FATAL: fmi2Status = fmi2Status_fmi2Fatal;
 
@@ -460,7 +461,9 @@ unsafe fn get_values<T>(
     }
 }
 
-fn wrong(v: Value) -> FmuError {
+/// A value of another access type than the getter's: impossible, because
+/// [`Instance::get`] looked the variable up with the getter's access type.
+fn wrong(v: Value) -> ! {
     unreachable!("the table lookup checked the access type, got {v:?}")
 }
 
@@ -482,7 +485,7 @@ pub unsafe extern "C" fn fmi2GetReal(
             AccessType::Real,
             |_, v| match v {
                 Value::Real(x) => Ok(x),
-                other => Err(wrong(other)),
+                other => wrong(other),
             },
         )
     }
@@ -506,7 +509,7 @@ pub unsafe extern "C" fn fmi2GetInteger(
             AccessType::Integer,
             |_, v| match v {
                 Value::Integer(x) => Ok(x),
-                other => Err(wrong(other)),
+                other => wrong(other),
             },
         )
     }
@@ -530,7 +533,7 @@ pub unsafe extern "C" fn fmi2GetBoolean(
             AccessType::Boolean,
             |_, v| match v {
                 Value::Boolean(x) => Ok(if x { fmi2True } else { fmi2False } as fmi2Boolean),
-                other => Err(wrong(other)),
+                other => wrong(other),
             },
         )
     }
@@ -562,7 +565,7 @@ pub unsafe extern "C" fn fmi2GetString(
                     strings.push(s);
                     Ok(p)
                 }
-                other => Err(wrong(other)),
+                other => wrong(other),
             },
         )
     }
@@ -873,11 +876,41 @@ pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
     }
 }
 
-fn status_kind_refused(function: &'static str) -> Result<(), FmuError> {
-    unsupported(
-        function,
-        "this status kind is not available (steps never return fmi2Pending)",
-    )
+/// Runs one status getter (FMI 2.0 section 4.2.3): `answer` writes the
+/// value and returns `true`, or returns `false` for a status kind this FMU
+/// cannot give, which is `fmi2Discard` (logged under logCalls) and leaves
+/// the instance's state as it was.
+///
+/// # Safety
+/// As for [`call`].
+unsafe fn status_call(
+    c: fmi2Component,
+    function: &'static str,
+    kind: fmi2StatusKind,
+    answer: impl FnOnce(&mut Component) -> Result<bool, FmuError>,
+) -> fmi2Status {
+    let mut available = true;
+    // SAFETY: forwarded contract for `c`.
+    let status = unsafe {
+        call(c, function, allowed::GET_STATUS, |comp| {
+            available = answer(comp)?;
+            Ok(())
+        })
+    };
+    if status != OK || available {
+        return status;
+    }
+    // SAFETY: `call` returned OK, so `c` is a live component (contract).
+    let component = unsafe { &*c.cast::<Component>() };
+    component.log(
+        DISCARD,
+        Category::Calls,
+        format_args!(
+            "{function}: status kind {kind} is not available from this FMU (steps never \
+             return fmi2Pending): fmi2Discard"
+        ),
+    );
+    DISCARD
 }
 
 #[unsafe(no_mangle)]
@@ -886,19 +919,17 @@ pub unsafe extern "C" fn fmi2GetStatus(
     s: fmi2StatusKind,
     value: *mut fmi2Status,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetStatus";
     // SAFETY: FMI 2.0 contract (module docs) for `c`.
     unsafe {
-        call(c, F, allowed::GET_STATUS, |_| {
+        status_call(c, "fmi2GetStatus", s, |_| {
+            if s != fmi2StatusKind_fmi2DoStepStatus {
+                return Ok(false);
+            }
             // SAFETY: the standard requires `value` to be writable.
             let value = out(value, "value")?;
-            if s == fmi2StatusKind_fmi2DoStepStatus {
-                // Every step completes within fmi2DoStep.
-                *value = OK;
-                Ok(())
-            } else {
-                status_kind_refused(F)
-            }
+            // Every step completes within fmi2DoStep.
+            *value = OK;
+            Ok(true)
         })
     }
 }
@@ -909,18 +940,16 @@ pub unsafe extern "C" fn fmi2GetRealStatus(
     s: fmi2StatusKind,
     value: *mut fmi2Real,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetRealStatus";
     // SAFETY: FMI 2.0 contract (module docs) for `c`.
     unsafe {
-        call(c, F, allowed::GET_STATUS, |comp| {
+        status_call(c, "fmi2GetRealStatus", s, |comp| {
+            if s != fmi2StatusKind_fmi2LastSuccessfulTime {
+                return Ok(false);
+            }
             // SAFETY: the standard requires `value` to be writable.
             let value = out(value, "value")?;
-            if s == fmi2StatusKind_fmi2LastSuccessfulTime {
-                *value = comp.instance.time();
-                Ok(())
-            } else {
-                status_kind_refused(F)
-            }
+            *value = comp.instance.time();
+            Ok(true)
         })
     }
 }
@@ -928,12 +957,11 @@ pub unsafe extern "C" fn fmi2GetRealStatus(
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetIntegerStatus(
     c: fmi2Component,
-    _s: fmi2StatusKind,
+    s: fmi2StatusKind,
     _value: *mut fmi2Integer,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetIntegerStatus";
     // SAFETY: FMI 2.0 contract (module docs) for `c`.
-    unsafe { call(c, F, allowed::GET_STATUS, |_| status_kind_refused(F)) }
+    unsafe { status_call(c, "fmi2GetIntegerStatus", s, |_| Ok(false)) }
 }
 
 #[unsafe(no_mangle)]
@@ -942,19 +970,17 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
     s: fmi2StatusKind,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetBooleanStatus";
     // SAFETY: FMI 2.0 contract (module docs) for `c`.
     unsafe {
-        call(c, F, allowed::GET_STATUS, |_| {
+        status_call(c, "fmi2GetBooleanStatus", s, |_| {
+            if s != fmi2StatusKind_fmi2Terminated {
+                return Ok(false);
+            }
             // SAFETY: the standard requires `value` to be writable.
             let value = out(value, "value")?;
-            if s == fmi2StatusKind_fmi2Terminated {
-                // The slave never asks to end the simulation early.
-                *value = fmi2False as fmi2Boolean;
-                Ok(())
-            } else {
-                status_kind_refused(F)
-            }
+            // The slave never asks to end the simulation early.
+            *value = fmi2False as fmi2Boolean;
+            Ok(true)
         })
     }
 }
@@ -962,12 +988,11 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetStringStatus(
     c: fmi2Component,
-    _s: fmi2StatusKind,
+    s: fmi2StatusKind,
     _value: *mut fmi2String,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetStringStatus";
     // SAFETY: FMI 2.0 contract (module docs) for `c`.
-    unsafe { call(c, F, allowed::GET_STATUS, |_| status_kind_refused(F)) }
+    unsafe { status_call(c, "fmi2GetStringStatus", s, |_| Ok(false)) }
 }
 
 // Every exported function has exactly the signature of the standard's header.

@@ -8,22 +8,52 @@
 //! calls one method here and maps its `Result` to an `fmi2Status`; on an
 //! error it calls [`Instance::fail`]. Nothing here is global, so instances
 //! are independent.
+//!
+//! ## Time (docs/model.md §2.3)
+//! The kernel's step is `tau` (`time_gap`) and is never sub-stepped: the FMU
+//! is a sampled system whose kernel steps fall at the *instants*
+//! `startTime + k * tau`. `fmi2DoStep(t, h)`, for any `h > 0`, moves the
+//! FMU's time to `t + h` and runs every kernel step whose instant lies in
+//! `(t, t + h]`; between instants the outputs hold. The `leader_speed` input
+//! is sampled at each instant: a value set at an instant is that instant's,
+//! a value set between two instants is taken by the next one.
+//!
+//! An instant `start + k tau` counts as reached at time `t` when it is at
+//! most `slack(t)` after `t`, with
+//! `slack(t) = STEP_TOLERANCE * tau + 4 * 2^-52 * (|t| + |startTime|)`: one
+//! billionth of a step, relative to `tau`, plus the few ulps that a master's
+//! own time arithmetic carries. The same slack is the largest difference
+//! accepted between `currentCommunicationPoint` and the FMU's time, and by
+//! which a step may pass the stop time.
+//!
+//! Work is bounded: one `fmi2DoStep` takes at most `max_kernel_steps`
+//! kernel steps (a parameter, default 10^7), `time_gap` is at least
+//! [`MIN_TIME_GAP`], and a step that does not advance time in floating point
+//! (`t + h == t`) is refused.
 
-use crate::error::FmuError;
+use crate::error::{FmuError, echo, short};
 use crate::variables::{
-    self, AccessType, Binding, CAPACITY, Causality, Output, Param, Value, ValueType, Variable,
-    VehicleQuantity,
+    self, AccessType, Binding, CAPACITY, Causality, Output, Param, PlacementChoice, RoadChoice,
+    Value, Variable, VehicleQuantity, decode_choice,
 };
 use stopgo_kernel::{
-    Config, Field, Fleet, GroupAggregation, Params, Placement, Road, Sim, VehicleKind,
+    Config, Field, Fleet, Params, Placement, Road, Sim, VehicleKind, check_leader_speed,
 };
 
 /// The kernel instance of the FMU.
 pub type FmuSim = Sim<CAPACITY>;
 
-/// Relative tolerance for "a whole multiple of tau" and for matching the
-/// current communication point with the FMU's time.
+/// Tolerance of the instants, in steps of `tau` (see the module docs).
 pub const STEP_TOLERANCE: f64 = 1e-9;
+
+/// Smallest `time_gap` the FMU accepts, s. With the default
+/// `max_kernel_steps` a communication step of one second then needs at most
+/// 1000 kernel steps.
+pub const MIN_TIME_GAP: f64 = 1e-3;
+
+/// How finely the start time must resolve a step: `4 * 2^-52 * |startTime|`
+/// (a few ulps) must be at most this fraction of `tau`.
+pub const TIME_RESOLUTION: f64 = 1e-6;
 
 /// The states of an FMI 2.0 co-simulation slave (FMI 2.0 section 4.2.4),
 /// as bits so that each function can declare the states it allows.
@@ -168,22 +198,17 @@ impl Parameters {
     }
 
     /// Sets `param`; the caller checked that the value has the declared
-    /// access type. Enumeration values outside the items are refused here;
-    /// everything else is checked when a simulation is built.
+    /// access type. Codes outside a choice parameter's list are refused
+    /// here; everything else is checked when a simulation is built.
     pub fn set(&mut self, param: Param, value: Value) -> Result<(), FmuError> {
         let var = variables::parameter(param);
-        if let (ValueType::Enumeration(ty), Value::Integer(v)) = (var.value_type, &value)
-            && !ty.contains(*v)
+        if let (Some(codes), Value::Integer(v)) = (&var.codes, &value)
+            && !codes.contains(*v)
         {
             return Err(FmuError::InvalidParameter {
                 name: var.name.clone(),
                 value: v.to_string(),
-                allowed: ty
-                    .items
-                    .iter()
-                    .map(|(n, v, _)| format!("{v} ({n})"))
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                allowed: codes.listing(),
             });
         }
         self.values[param.index()] = value;
@@ -218,6 +243,15 @@ impl Parameters {
         }
     }
 
+    /// A choice parameter's kernel value (`set` admitted only listed codes).
+    fn choice<T: variables::Coded>(&self, p: Param, items: &[variables::CodeItem<T>]) -> T {
+        let code = self.integer(p);
+        match decode_choice(items, code) {
+            Some(v) => v,
+            None => unreachable!("{p:?} holds code {code}, which set() refuses"),
+        }
+    }
+
     /// A non-negative Integer parameter as `u64`.
     fn count(&self, p: Param) -> Result<u64, FmuError> {
         let v = self.integer(p);
@@ -235,13 +269,26 @@ impl Parameters {
         (hi << 32) | lo
     }
 
+    /// The most kernel steps one fmi2DoStep may take (`max_kernel_steps`).
+    pub fn max_kernel_steps(&self) -> Result<u64, FmuError> {
+        match self.count(Param::MaxSteps)? {
+            0 => Err(FmuError::InvalidParameter {
+                name: variables::parameter(Param::MaxSteps).name.clone(),
+                value: "0".to_owned(),
+                allowed: "an integer >= 1".to_owned(),
+            }),
+            n => Ok(n),
+        }
+    }
+
     /// The explicit placement indices, if placement is explicit.
     fn positions(&self) -> Result<Option<Vec<usize>>, FmuError> {
         let text = self.string(Param::Positions);
-        let explicit = self.integer(Param::Placement) == 3;
+        let explicit =
+            self.choice(Param::Placement, variables::PLACEMENT_CODES) == PlacementChoice::Explicit;
         let invalid = |allowed: &str| FmuError::InvalidParameter {
             name: Field::Positions.name().to_owned(),
-            value: format!("'{text}'"),
+            value: format!("'{}'", echo(text)),
             allowed: allowed.to_owned(),
         };
         if !explicit {
@@ -262,7 +309,9 @@ impl Parameters {
     }
 
     /// Builds the kernel simulation these parameters describe (validated by
-    /// [`Sim::new`], so the FMU refuses exactly what the CLI refuses).
+    /// [`Sim::new`], so the FMU refuses what the CLI refuses), after the
+    /// FMU's own checks: `time_gap >= MIN_TIME_GAP`, `max_kernel_steps >= 1`,
+    /// and `anticipation_depth` only when the road has a MAV.
     pub fn build_sim(&self) -> Result<Box<FmuSim>, FmuError> {
         let positions = self.positions()?;
         let vehicles = self.integer(Param::Vehicles);
@@ -271,30 +320,55 @@ impl Parameters {
             value: vehicles.to_string(),
             allowed: format!("1 to {CAPACITY}"),
         })?;
+        self.max_kernel_steps()?;
+        let time_gap = self.real(Param::TimeGap);
+        if time_gap < MIN_TIME_GAP {
+            return Err(FmuError::InvalidParameter {
+                name: Field::TimeGap.name().to_owned(),
+                value: short(time_gap),
+                allowed: format!("at least {MIN_TIME_GAP} s in the FMU"),
+            });
+        }
+        let road = match self.choice(Param::Road, variables::ROAD_CODES) {
+            RoadChoice::Open => Road::Open {
+                initial_spacing: self.real(Param::InitialSpacing),
+            },
+            RoadChoice::Ring => Road::Ring {
+                length: self.real(Param::RingLength),
+            },
+        };
+        let kind = self.choice(Param::Kind, variables::KIND_CODES);
+        let placement = match (
+            self.choice(Param::Placement, variables::PLACEMENT_CODES),
+            &positions,
+        ) {
+            (_, Some(indices)) => Placement::Explicit(indices),
+            (PlacementChoice::Even, None) => Placement::Even,
+            (PlacementChoice::Block, None) => Placement::Block,
+            (PlacementChoice::Random | PlacementChoice::Explicit, None) => Placement::Random,
+        };
+        let fleet = Fleet {
+            kind,
+            mpr: self.real(Param::Mpr),
+            placement,
+        };
         let depth = self.integer(Param::AnticipationDepth);
-        let anticipation_depth =
+        let has_mav = kind == VehicleKind::Mav && fleet.intelligent_count(vehicles) > 0;
+        let anticipation_depth = if has_mav {
             usize::try_from(depth).map_err(|_| FmuError::InvalidParameter {
                 name: Field::AnticipationDepth.name().to_owned(),
                 value: depth.to_string(),
                 allowed: format!("1 to {}", stopgo_kernel::MAX_ANTICIPATION_DEPTH),
-            })?;
-        // `set` admits only the items of each enumeration, so the fallback
-        // arms below are never taken.
-        let road = match self.integer(Param::Road) {
-            0 => Road::Open {
-                initial_spacing: self.real(Param::InitialSpacing),
-            },
-            _ => Road::Ring {
-                length: self.real(Param::RingLength),
-            },
-        };
-        let kind =
-            VehicleKind::from_code(self.integer(Param::Kind) as u8).unwrap_or(VehicleKind::Hv);
-        let placement = match (self.integer(Param::Placement), &positions) {
-            (_, Some(indices)) => Placement::Explicit(indices),
-            (1, None) => Placement::Even,
-            (2, None) => Placement::Block,
-            _ => Placement::Random,
+            })?
+        } else {
+            // Unused without a MAV: the kernel gets the deepest depth it
+            // accepts for this road, so that no value of an unused
+            // parameter can refuse the run (a ring of one vehicle, say).
+            let max = match road {
+                Road::Ring { .. } => stopgo_kernel::MAX_ANTICIPATION_DEPTH.min(vehicles.max(1)),
+                Road::Open { .. } => stopgo_kernel::MAX_ANTICIPATION_DEPTH,
+            };
+            usize::try_from(depth).unwrap_or(1).clamp(1, max)
         };
         let config = Config {
             road,
@@ -302,21 +376,15 @@ impl Parameters {
             params: Params {
                 free_flow_speed: self.real(Param::FreeFlowSpeed),
                 jam_spacing: self.real(Param::JamSpacing),
-                time_gap: self.real(Param::TimeGap),
+                time_gap,
                 sigma: self.real(Param::Sigma),
                 guard: self.boolean(Param::Guard),
                 min_spacing: self.real(Param::MinSpacing),
                 anticipation_depth,
-                group_aggregation: match self.integer(Param::GroupAggregation) {
-                    1 => GroupAggregation::Min,
-                    _ => GroupAggregation::Mean,
-                },
+                group_aggregation: self
+                    .choice(Param::GroupAggregation, variables::GROUP_AGGREGATION_CODES),
             },
-            fleet: Fleet {
-                kind,
-                mpr: self.real(Param::Mpr),
-                placement,
-            },
+            fleet,
             warmup_steps: self.count(Param::WarmupSteps)?,
         };
         let run_index = self.count(Param::RunIndex)?;
@@ -332,12 +400,18 @@ impl Parameters {
 pub struct Instance {
     pub(crate) phase: Phase,
     pub(crate) parameters: Parameters,
-    /// The `leader_speed` input, once set (it is also in the simulation,
-    /// on the open road); until then the leader keeps the kernel's initial
-    /// speed V(s0).
-    pub(crate) leader_speed: Option<f64>,
+    /// The `leader_speed` input: its start value until set. On the open
+    /// road the simulation's leader drives at it from the instant that
+    /// sampled it.
+    pub(crate) leader_speed: f64,
+    /// Whether `leader_speed` was set between two instants and waits for the
+    /// next one.
+    pub(crate) leader_pending: bool,
     pub(crate) start_time: f64,
     pub(crate) stop_time: Option<f64>,
+    /// The FMU's time: the end of the last communication step (the start
+    /// time before the first).
+    pub(crate) time: f64,
     /// The simulation: built on demand in initialization mode (so outputs
     /// can be read there), rebuilt after any parameter change, and fixed
     /// from fmi2ExitInitializationMode on.
@@ -351,14 +425,16 @@ impl Default for Instance {
 }
 
 impl Instance {
-    /// A freshly instantiated FMU: parameters at their start values.
+    /// A freshly instantiated FMU: parameters and input at their start values.
     pub fn new() -> Self {
         Self {
             phase: Phase::Instantiated,
             parameters: Parameters::default(),
-            leader_speed: None,
+            leader_speed: variables::default_leader_speed(),
+            leader_pending: false,
             start_time: 0.0,
             stop_time: None,
+            time: 0.0,
             sim: None,
         }
     }
@@ -403,14 +479,32 @@ impl Instance {
         self.phase = Phase::Fatal;
     }
 
-    /// The FMU's time: `start + steps * tau`, never a running sum.
+    /// The FMU's time: where the last communication step ended.
     pub fn time(&self) -> f64 {
-        match &self.sim {
-            Some(sim) if self.phase != Phase::InitializationMode => {
-                self.start_time + sim.steps() as f64 * sim.params().time_gap
-            }
-            _ => self.start_time,
-        }
+        self.time
+    }
+
+    /// The start time given to fmi2SetupExperiment.
+    pub fn start_time(&self) -> f64 {
+        self.start_time
+    }
+
+    /// The time of kernel instant `k`: `startTime + k * tau`, a product,
+    /// never a running sum.
+    pub fn instant(&self, k: u64, tau: f64) -> f64 {
+        self.start_time + k as f64 * tau
+    }
+
+    /// How far after a time `t` an instant may lie and still count as
+    /// reached at `t` (module docs).
+    pub fn slack(&self, t: f64, tau: f64) -> f64 {
+        STEP_TOLERANCE * tau + 4.0 * f64::EPSILON * (t.abs() + self.start_time.abs())
+    }
+
+    /// The number of instants after the start reached at time `t`, as a
+    /// float (it can exceed every integer type): `floor((t + slack - start) / tau)`.
+    pub fn instants_reached(&self, t: f64, tau: f64) -> f64 {
+        (((t - self.start_time) + self.slack(t, tau)) / tau).floor()
     }
 
     /// fmi2SetupExperiment (the tolerance is irrelevant: the model is discrete).
@@ -425,16 +519,23 @@ impl Instance {
                 value: start_time,
             });
         }
-        if let Some(stop) = stop_time
-            && !(stop.is_finite() && stop >= start_time)
-        {
-            return Err(FmuError::InvalidTime {
-                what: "stopTime",
-                value: stop,
-            });
+        if let Some(stop) = stop_time {
+            if !stop.is_finite() {
+                return Err(FmuError::InvalidTime {
+                    what: "stopTime",
+                    value: stop,
+                });
+            }
+            if stop < start_time {
+                return Err(FmuError::StopBeforeStart {
+                    start: start_time,
+                    stop,
+                });
+            }
         }
         self.start_time = start_time;
         self.stop_time = stop_time;
+        self.time = start_time;
         Ok(())
     }
 
@@ -445,9 +546,16 @@ impl Instance {
     }
 
     /// fmi2ExitInitializationMode: validates every parameter by building the
-    /// kernel simulation, and checks the leader input.
+    /// kernel simulation, and the start time against `time_gap`.
     pub fn exit_initialization_mode(&mut self) -> Result<(), FmuError> {
-        self.current_sim()?;
+        let tau = self.current_sim()?.params().time_gap;
+        if 4.0 * f64::EPSILON * self.start_time.abs() > TIME_RESOLUTION * tau {
+            return Err(FmuError::StartTooLarge {
+                start: self.start_time,
+                tau,
+            });
+        }
+        self.time = self.start_time;
         self.phase = Phase::StepComplete;
         Ok(())
     }
@@ -469,8 +577,8 @@ impl Instance {
     fn current_sim(&mut self) -> Result<&FmuSim, FmuError> {
         if self.sim.is_none() {
             let mut sim = self.parameters.build_sim()?;
-            if let (Some(v), Road::Open { .. }) = (self.leader_speed, sim.road()) {
-                sim.set_leader_speed(v)?;
+            if let Road::Open { .. } = sim.road() {
+                sim.set_leader_speed(self.leader_speed)?;
             }
             self.sim = Some(sim);
         }
@@ -499,7 +607,7 @@ impl Instance {
         let var = Self::lookup(vr, access)?;
         match var.binding {
             Binding::Parameter(p) => Ok(self.parameters.get(p).clone()),
-            Binding::LeaderSpeed => Ok(Value::Real(self.leader_speed_value())),
+            Binding::LeaderSpeed => Ok(Value::Real(self.leader_speed)),
             Binding::Output(output) => Ok(read_output(self.current_sim()?, output)),
             Binding::Vehicle(quantity, vehicle) => {
                 Ok(read_vehicle(self.current_sim()?, quantity, vehicle))
@@ -532,92 +640,105 @@ impl Instance {
                 // Outputs read in initialization mode follow the parameters.
                 self.sim = None;
             }
-            (Binding::LeaderSpeed, Value::Real(v)) => {
-                match self.sim.as_deref_mut() {
-                    // Initialized: the leader drives at v from now on, so
-                    // speed[0] reads v back at once (as the CLI's constant
-                    // leader_speed is in force from time 0).
-                    Some(sim) if self.phase == Phase::StepComplete => {
-                        if let Road::Open { .. } = sim.road() {
-                            sim.set_leader_speed(v)?;
-                        }
-                    }
-                    // Before: checked and applied when the simulation is built.
-                    _ => self.sim = None,
-                }
-                self.leader_speed = Some(v);
-            }
+            (Binding::LeaderSpeed, Value::Real(v)) => self.set_leader_speed(v)?,
             (binding, value) => unreachable!("{binding:?} cannot take {value:?}"),
         }
         Ok(())
     }
 
-    fn is_open_road(&self) -> bool {
-        matches!(self.sim.as_ref().map(|s| s.road()), Some(Road::Open { .. }))
-    }
-
-    /// The value of the leader_speed input: as set, or the speed the
-    /// leader drives without it.
-    fn leader_speed_value(&self) -> f64 {
-        match (self.leader_speed, &self.sim) {
-            (Some(v), _) => v,
-            (None, Some(sim)) if self.is_open_road() => sim.leader_speed(),
-            (None, _) => match &variables::by_value_reference(variables::LEADER_SPEED_VR)
-                .and_then(|v| v.start.clone())
-            {
-                Some(Value::Real(v)) => *v,
-                _ => unreachable!("leader_speed has a Real start"),
-            },
+    /// The `leader_speed` input: checked alike on both roads (ignored on
+    /// the ring), and sampled by the current instant if the FMU's time is
+    /// at one, else by the next.
+    fn set_leader_speed(&mut self, v: f64) -> Result<(), FmuError> {
+        check_leader_speed(v).map_err(|_| FmuError::InvalidParameter {
+            name: Field::LeaderSpeed.name().to_owned(),
+            value: short(v),
+            allowed: "finite and >= 0 (on both roads; the ring ignores it)".to_owned(),
+        })?;
+        let stepping = self.phase == Phase::StepComplete;
+        let at_instant = match &self.sim {
+            Some(sim) if stepping => {
+                let tau = sim.params().time_gap;
+                self.time - self.instant(sim.steps(), tau) <= self.slack(self.time, tau)
+            }
+            _ => true,
+        };
+        if let Some(sim) = self.sim.as_deref_mut()
+            && matches!(sim.road(), Road::Open { .. })
+        {
+            if at_instant {
+                sim.set_leader_speed(v)?;
+                self.leader_pending = false;
+            } else {
+                self.leader_pending = true;
+            }
         }
+        self.leader_speed = v;
+        Ok(())
     }
 
-    /// fmi2DoStep: `communication_step / tau` calls of the kernel's
-    /// `Sim::step`; the leader input in force is held over all of them.
+    /// fmi2DoStep: moves the FMU's time from `current_communication_point`
+    /// to `current_communication_point + communication_step`, running
+    /// every kernel step whose instant it passes (module docs). A refused
+    /// step changes nothing.
     pub fn do_step(
         &mut self,
         current_communication_point: f64,
         communication_step: f64,
     ) -> Result<(), FmuError> {
-        let now = self.time();
-        let Some(sim) = self.sim.as_deref_mut() else {
+        let (t, h) = (current_communication_point, communication_step);
+        let now = self.time;
+        let limit = self.parameters.max_kernel_steps()?;
+        let Some(sim) = self.sim.as_deref() else {
             unreachable!("a simulation exists in stepComplete")
         };
         let tau = sim.params().time_gap;
-        let on_time =
-            (current_communication_point - now).abs() <= STEP_TOLERANCE * tau.max(now.abs());
+        if !(h.is_finite() && h > 0.0) {
+            return Err(FmuError::StepSize { step: h });
+        }
+        let tolerance = self.slack(now, tau);
+        // Written so that a NaN point is refused too.
+        let on_time = (t - now).abs() <= tolerance;
         if !on_time {
             return Err(FmuError::CommunicationPoint {
-                given: current_communication_point,
+                given: t,
                 expected: now,
+                tolerance,
             });
         }
-        let steps = whole_steps(communication_step, tau)?;
-        let end = self.start_time + (sim.steps() + steps) as f64 * tau;
-        if let Some(stop) = self.stop_time
-            && end > stop + STEP_TOLERANCE * tau.max(stop.abs())
-        {
-            return Err(FmuError::BeyondStopTime { end, stop });
+        let end = t + h;
+        if end == t {
+            return Err(FmuError::StepTooSmall { time: t, step: h });
         }
-        for _ in 0..steps {
+        if let Some(stop) = self.stop_time {
+            let before_stop = end <= stop + self.slack(stop, tau);
+            if !before_stop {
+                return Err(FmuError::BeyondStopTime { end, stop });
+            }
+        }
+        let needed = self.instants_reached(end, tau) - sim.steps() as f64;
+        let within_limit = needed <= limit as f64; // false for NaN and inf too
+        if !within_limit {
+            return Err(FmuError::TooManySteps { end, needed, limit });
+        }
+        // 0 <= needed <= limit < 2^63 (needed is negative only if the
+        // master's time went back within the slack: no step then).
+        let needed = needed.max(0.0) as u64;
+        let pending = self.leader_pending;
+        let leader_speed = self.leader_speed;
+        let Some(sim) = self.sim.as_deref_mut() else {
+            unreachable!("checked above")
+        };
+        for k in 0..needed {
             sim.step();
+            if k == 0 && pending {
+                // The first instant after the input was set samples it.
+                sim.set_leader_speed(leader_speed)?;
+                self.leader_pending = false;
+            }
         }
+        self.time = end;
         Ok(())
-    }
-}
-
-/// The number of steps of `tau` in `step`, if it is a whole multiple within
-/// [`STEP_TOLERANCE`].
-pub fn whole_steps(step: f64, tau: f64) -> Result<u64, FmuError> {
-    let ratio = step / tau;
-    let steps = ratio.round();
-    let whole = step >= 0.0
-        && steps.is_finite()
-        && steps < u64::MAX as f64
-        && (step - steps * tau).abs() <= STEP_TOLERANCE * step.max(tau);
-    if whole {
-        Ok(steps as u64)
-    } else {
-        Err(FmuError::StepSize { step, tau })
     }
 }
 
@@ -812,20 +933,156 @@ mod tests {
         );
     }
 
+    fn speed(inst: &mut Instance, k: usize) -> f64 {
+        match inst
+            .get(vehicle_vr(VehicleQuantity::Speed, k), AccessType::Real)
+            .unwrap()
+        {
+            Value::Real(v) => v,
+            other => panic!("{other:?}"),
+        }
+    }
+
     #[test]
-    fn step_sizes_must_be_whole_multiples_of_tau() {
-        assert_eq!(whole_steps(1.5, 1.5).unwrap(), 1);
-        assert_eq!(whole_steps(0.0, 1.5).unwrap(), 0);
-        assert_eq!(whole_steps(4.5 + 1e-12, 1.5).unwrap(), 3);
-        assert!(whole_steps(1.0, 1.5).is_err());
-        assert!(whole_steps(-1.5, 1.5).is_err());
-        assert!(whole_steps(f64::NAN, 1.5).is_err());
-        assert!(whole_steps(f64::INFINITY, 1.5).is_err());
+    fn any_step_runs_the_instants_it_passes() {
+        let mut inst = initialized(&[(Param::Vehicles, Value::Integer(10))]);
+        let mut sim = FmuSim::new(&Config::open_road(10), 1, 0).unwrap();
+        // (t, h, kernel steps the step must run)
+        let plan = [
+            (0.0, 1.0, 0),
+            (1.0, 0.5, 1),
+            (1.5, 0.75, 0),
+            (2.25, 0.75, 1),
+            (3.0, 7.5, 5),
+            (10.5, 0.1, 0),
+        ];
+        for (t, h, steps) in plan {
+            let before = inst.sim().unwrap().clone();
+            inst.do_step(t, h).unwrap();
+            assert_eq!(inst.time(), t + h);
+            sim.run(steps);
+            assert_eq!(inst.sim().unwrap(), &sim, "doStep({t}, {h})");
+            if steps == 0 {
+                assert_eq!(
+                    inst.sim().unwrap(),
+                    &before,
+                    "outputs hold between instants"
+                );
+            }
+        }
+        assert_eq!(inst.sim().unwrap().steps(), 7);
+    }
+
+    #[test]
+    fn the_instant_tolerance_is_relative_to_tau() {
+        for tau in [1.5, 0.01, 40.0] {
+            let mut inst = initialized(&[(Param::TimeGap, Value::Real(tau))]);
+            // Within a billionth of a step before the instant: reached.
+            inst.do_step(0.0, tau * (1.0 - 1e-10)).unwrap();
+            assert_eq!(inst.sim().unwrap().steps(), 1, "tau = {tau}");
+            // A hundred-millionth of a step short: not reached.
+            let t = inst.time();
+            inst.do_step(t, tau * (1.0 - 1e-8)).unwrap();
+            assert_eq!(inst.sim().unwrap().steps(), 1, "tau = {tau}");
+            // The communication point may differ from the FMU's time by the
+            // same tolerance, not more.
+            let t = inst.time();
+            inst.do_step(t + 1e-10 * tau, tau).unwrap();
+            let t = inst.time();
+            let e = inst.do_step(t + 1e-8 * tau, tau).unwrap_err();
+            assert!(matches!(e, FmuError::CommunicationPoint { .. }), "{e}");
+        }
+    }
+
+    #[test]
+    fn steps_that_do_not_advance_are_refused() {
+        for h in [0.0, -1.5, f64::NAN, f64::INFINITY, -0.0] {
+            let mut inst = initialized(&[]);
+            let e = inst.do_step(0.0, h).unwrap_err();
+            assert!(matches!(e, FmuError::StepSize { .. }), "{h}: {e}");
+            assert!(
+                e.to_string().contains("allowed is a finite step > 0"),
+                "{e}"
+            );
+        }
+        let mut inst = Instance::new();
+        inst.setup_experiment(1e6, None).unwrap();
+        inst.enter_initialization_mode().unwrap();
+        inst.exit_initialization_mode().unwrap();
+        let e = inst.do_step(1e6, 1e-11).unwrap_err();
+        assert!(matches!(e, FmuError::StepTooSmall { .. }), "{e}");
+        assert!(e.to_string().contains("time + step == time"), "{e}");
+        // A start time whose ulps are not far below tau is refused up front.
+        let mut inst = Instance::new();
+        inst.setup_experiment(1e20, None).unwrap();
+        inst.enter_initialization_mode().unwrap();
+        let e = inst.exit_initialization_mode().unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("startTime = 100000000000000000000 is too large"),
+            "{e}"
+        );
+        // Far off the FMU's time: refused, whatever the magnitudes.
+        let mut inst = Instance::new();
+        inst.setup_experiment(1e9, None).unwrap();
+        inst.enter_initialization_mode().unwrap();
+        inst.exit_initialization_mode().unwrap();
+        let e = inst.do_step(1e9 + 1e3, 1.5).unwrap_err();
+        assert!(matches!(e, FmuError::CommunicationPoint { .. }), "{e}");
+        inst.phase = Phase::StepComplete;
+        inst.do_step(1e9, 1.5).unwrap();
+        assert_eq!(inst.sim().unwrap().steps(), 1);
+    }
+
+    #[test]
+    fn work_per_step_is_bounded() {
+        let mut inst = initialized(&[(Param::MaxSteps, Value::Integer(10))]);
+        inst.do_step(0.0, 15.0).unwrap();
+        let before = inst.clone();
+        let e = inst.do_step(15.0, 16.5).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("needs 11 kernel steps: allowed is at most max_kernel_steps = 10"),
+            "{e}"
+        );
+        assert_eq!(inst, before, "a refused step changes nothing");
+        // The default limit refuses 10^19 steps at once, immediately.
         let mut inst = initialized(&[]);
-        let e = inst.do_step(0.0, 1.0).unwrap_err();
-        assert!(e.to_string().contains("time_gap = 1.5"), "{e}");
-        let e = inst.do_step(3.0, 1.5).unwrap_err();
-        assert!(matches!(e, FmuError::CommunicationPoint { .. }));
+        let e = inst.do_step(0.0, 1.5e19).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("the step to time 15000000000000000000 needs 1000000000000"),
+            "{e}"
+        );
+        assert!(
+            e.to_string().contains(&format!(
+                "max_kernel_steps = {}",
+                variables::DEFAULT_MAX_KERNEL_STEPS
+            )),
+            "{e}"
+        );
+        let e = inst.do_step(0.0, f64::MAX).unwrap_err();
+        assert!(matches!(e, FmuError::TooManySteps { .. }), "{e}");
+        // time_gap has a lower bound, so no short step hides 10^9 kernel steps.
+        let mut inst = Instance::new();
+        inst.set(Param::TimeGap.index() as u32, Value::Real(1e-9))
+            .unwrap();
+        inst.enter_initialization_mode().unwrap();
+        let e = inst.exit_initialization_mode().unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("time_gap = 0.000000001 is invalid: allowed is at least 0.001 s"),
+            "{e}"
+        );
+        let mut inst = Instance::new();
+        inst.set(Param::MaxSteps.index() as u32, Value::Integer(0))
+            .unwrap();
+        inst.enter_initialization_mode().unwrap();
+        let e = inst.exit_initialization_mode().unwrap_err();
+        assert!(
+            e.to_string().starts_with("max_kernel_steps = 0 is invalid"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -834,32 +1091,104 @@ mod tests {
         inst.setup_experiment(10.0, Some(14.5)).unwrap();
         inst.enter_initialization_mode().unwrap();
         inst.exit_initialization_mode().unwrap();
-        inst.do_step(10.0, 4.5).unwrap();
+        inst.do_step(10.0, 4.0).unwrap();
+        inst.do_step(14.0, 0.5).unwrap();
         assert_eq!(inst.time(), 14.5);
+        assert_eq!(inst.sim().unwrap().steps(), 3);
         let e = inst.do_step(14.5, 1.5).unwrap_err();
         assert!(matches!(e, FmuError::BeyondStopTime { .. }), "{e}");
         assert!(Instance::new().setup_experiment(f64::NAN, None).is_err());
-        assert!(Instance::new().setup_experiment(5.0, Some(4.0)).is_err());
+        let e = Instance::new()
+            .setup_experiment(5.0, Some(-1.0))
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "stopTime = -1 is before startTime = 5: allowed is stopTime >= startTime"
+        );
     }
 
     #[test]
-    fn the_leader_input_drives_the_open_road_and_is_ignored_on_the_ring() {
+    fn the_leader_input_is_sampled_at_the_instants() {
         let leader = variables::LEADER_SPEED_VR;
+        let v0 = variables::default_leader_speed();
         let mut open = initialized(&[(Param::Vehicles, Value::Integer(5))]);
+        let mut sim = FmuSim::new(&Config::open_road(5), 1, 0).unwrap();
+        // Set at an instant (time 0): in force at once.
         open.set(leader, Value::Real(3.0)).unwrap();
-        open.do_step(0.0, 1.5).unwrap();
-        assert_eq!(open.sim().unwrap().leader_speed(), 3.0);
+        sim.set_leader_speed(3.0).unwrap();
+        assert_eq!(speed(&mut open, 0), 3.0);
+        open.do_step(0.0, 1.0).unwrap();
+        // Set between instants: speed[0] holds until the next instant.
+        open.set(leader, Value::Real(4.0)).unwrap();
+        assert_eq!(speed(&mut open, 0), 3.0);
         assert_eq!(
-            open.get(vehicle_vr(VehicleQuantity::Speed, 0), AccessType::Real)
-                .unwrap(),
-            Value::Real(3.0)
+            open.get(leader, AccessType::Real).unwrap(),
+            Value::Real(4.0)
         );
-        assert!(open.set(leader, Value::Real(f64::NAN)).is_err());
-
+        open.do_step(1.0, 0.25).unwrap();
+        assert_eq!(speed(&mut open, 0), 3.0);
+        open.do_step(1.25, 1.0).unwrap();
+        sim.step();
+        sim.set_leader_speed(4.0).unwrap();
+        assert_eq!(open.sim().unwrap(), &sim);
+        assert_eq!(speed(&mut open, 0), 4.0);
+        open.do_step(2.25, 3.0).unwrap();
+        sim.run(2);
+        assert_eq!(open.sim().unwrap(), &sim);
+        assert_ne!(v0, 4.0);
+        // Checked alike on both roads, ignored on the ring.
+        for bad in [f64::NAN, f64::INFINITY, -1.0] {
+            let e = open.set(leader, Value::Real(bad)).unwrap_err();
+            assert!(e.to_string().starts_with("leader_speed = "), "{e}");
+        }
         let mut ring = initialized(&[(Param::Road, Value::Integer(1))]);
         let before = ring.sim().unwrap().clone();
         ring.set(leader, Value::Real(3.0)).unwrap();
         assert_eq!(ring.sim().unwrap(), &before);
+        for bad in [f64::NAN, f64::INFINITY, -1.0] {
+            let e = ring.set(leader, Value::Real(bad)).unwrap_err();
+            assert!(e.to_string().contains("allowed is finite and >= 0"), "{e}");
+        }
+    }
+
+    #[test]
+    fn the_leader_drives_at_the_inputs_start_value() {
+        // Whatever initial_spacing is, the leader drives at the declared
+        // start of leader_speed until it is set: the start is the value used.
+        let v0 = variables::default_leader_speed();
+        let mut inst = initialized(&[(Param::InitialSpacing, Value::Real(30.0))]);
+        assert_eq!(speed(&mut inst, 0), v0);
+        assert_eq!(
+            inst.get(variables::LEADER_SPEED_VR, AccessType::Real)
+                .unwrap(),
+            Value::Real(v0)
+        );
+        let before = inst.clone();
+        inst.set(variables::LEADER_SPEED_VR, Value::Real(v0))
+            .unwrap();
+        assert_eq!(inst, before);
+    }
+
+    #[test]
+    fn anticipation_depth_is_checked_only_with_a_mav() {
+        let mut ring_of_one = initialized(&[
+            (Param::Road, Value::Integer(1)),
+            (Param::Vehicles, Value::Integer(1)),
+            (Param::RingLength, Value::Real(30.0)),
+        ]);
+        ring_of_one.do_step(0.0, 15.0).unwrap();
+        let _ = initialized(&[(Param::AnticipationDepth, Value::Integer(-4))]);
+        let mut inst = Instance::new();
+        for (p, v) in [
+            (Param::Kind, Value::Integer(VehicleKind::Mav as i32)),
+            (Param::Mpr, Value::Real(0.1)),
+            (Param::AnticipationDepth, Value::Integer(0)),
+        ] {
+            inst.set(p.index() as u32, v).unwrap();
+        }
+        inst.enter_initialization_mode().unwrap();
+        let e = inst.exit_initialization_mode().unwrap_err();
+        assert!(e.to_string().starts_with("anticipation_depth = 0"), "{e}");
     }
 
     #[test]
@@ -872,18 +1201,13 @@ mod tests {
 
     #[test]
     fn invalid_parameters_name_the_variable() {
-        let cases: [(Param, Value, &str); 8] = [
+        let cases: [(Param, Value, &str); 7] = [
             (Param::Vehicles, Value::Integer(401), "vehicles = 401"),
             (Param::Vehicles, Value::Integer(-2), "vehicles = -2"),
             (Param::Sigma, Value::Real(-1.0), "sigma = -1"),
             (Param::Mpr, Value::Real(1.5), "mpr = 1.5"),
             (Param::TimeGap, Value::Real(0.0), "time_gap = 0"),
             (Param::RunIndex, Value::Integer(-1), "run_index = -1"),
-            (
-                Param::AnticipationDepth,
-                Value::Integer(0),
-                "anticipation_depth = 0",
-            ),
             (
                 Param::Positions,
                 Value::String("4".into()),

@@ -16,7 +16,7 @@
 //! `1000 * (quantity + 1) + vehicle`.
 
 use std::sync::LazyLock;
-use stopgo_kernel::{Field, Params, VehicleKind};
+use stopgo_kernel::{Config, Field, Fleet, GroupAggregation, Params, Placement, Road, VehicleKind};
 
 /// Vehicles the FMU can simulate (followers on the open road, all vehicles on
 /// the ring); the kernel instance is `Sim<CAPACITY>`.
@@ -27,93 +27,191 @@ pub const CAPACITY: usize = 400;
 /// the ring vehicles are `0..N`).
 pub const VEHICLE_SLOTS: usize = CAPACITY + 1;
 
-/// An FMI 2.0 enumeration type (`<SimpleType><Enumeration>`), get and set as Integer.
-#[derive(Debug, PartialEq, Eq)]
-pub struct EnumerationType {
-    /// Type name in `TypeDefinitions`.
-    pub name: &'static str,
-    /// Items: name, value, description.
-    pub items: &'static [(&'static str, i32, &'static str)],
+/// A choice parameter's value, coded as an FMI Integer.
+///
+/// libcosim and Ecos ignore FMI Enumeration variables, so every choice (road,
+/// kind, placement, group aggregation) is an `Integer` with `min`, `max` and a
+/// description that lists the codes. Each code list below holds the kernel's
+/// own value for each item, and the code is taken from that value, so
+/// reordering a list cannot remap a code.
+pub trait Coded: Copy + PartialEq + std::fmt::Debug + 'static {
+    /// The Integer code of this value.
+    fn code(self) -> i32;
 }
 
-impl EnumerationType {
-    /// Whether `value` is one of the items.
-    pub fn contains(&self, value: i32) -> bool {
-        self.items.iter().any(|&(_, v, _)| v == value)
+impl Coded for VehicleKind {
+    fn code(self) -> i32 {
+        i32::from(self as u8)
     }
 }
 
-/// Road type: open road behind an exogenous leader, or ring.
-pub const ROAD_TYPE: EnumerationType = EnumerationType {
-    name: "Road",
-    items: &[
-        (
-            "open",
-            0,
-            "open road behind an exogenous leader (vehicle 0)",
-        ),
-        ("ring", 1, "ring road of length ring_length"),
-    ],
-};
+impl Coded for GroupAggregation {
+    fn code(self) -> i32 {
+        i32::from(self as u8)
+    }
+}
 
-/// The seven vehicle kinds; values are the kernel's `VehicleKind` codes and
-/// names its `VehicleKind::name` (checked by a test).
-pub const KIND_TYPE: EnumerationType = EnumerationType {
-    name: "VehicleKind",
-    items: &[
-        ("HV", 0, "human-driven: own spacing, noisy"),
-        ("AV", 1, "automated: own spacing, no noise"),
-        (
-            "MAV",
-            2,
-            "multi-anticipation automated: mean of own and leaders' spacings",
-        ),
-        ("PCV", 3, "partially connected: V2V group spacing, noisy"),
-        ("PCAV", 4, "partially connected and automated"),
-        ("FCV", 5, "fully connected: mean spacing of the road, noisy"),
-        ("FCAV", 6, "fully connected and automated"),
-    ],
-};
+/// The road of the FMU's `road` parameter (the kernel's [`stopgo_kernel::Road`]
+/// carries its length, so the choice alone needs its own type).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum RoadChoice {
+    /// Open road behind an exogenous leader.
+    Open = 0,
+    /// Ring road.
+    Ring = 1,
+}
 
-/// Placement of the intelligent vehicles (MODEL.md section 6).
-pub const PLACEMENT_TYPE: EnumerationType = EnumerationType {
-    name: "Placement",
-    items: &[
-        (
-            "random",
-            0,
-            "uniform without replacement, from the run's placement stream",
-        ),
-        ("even", 1, "evenly spread"),
-        ("block", 2, "one consecutive block, centred"),
-        (
-            "explicit",
-            3,
-            "the vehicle indices in the positions parameter (mpr ignored)",
-        ),
-    ],
-};
+impl Coded for RoadChoice {
+    fn code(self) -> i32 {
+        i32::from(self as u8)
+    }
+}
+
+/// The placement of the FMU's `placement` parameter (the kernel's
+/// [`Placement::Explicit`](stopgo_kernel::Placement) carries the indices,
+/// which come from the `positions` parameter).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum PlacementChoice {
+    /// Uniform without replacement.
+    Random = 0,
+    /// Evenly spread.
+    Even = 1,
+    /// One centred block.
+    Block = 2,
+    /// The indices in `positions`.
+    Explicit = 3,
+}
+
+impl Coded for PlacementChoice {
+    fn code(self) -> i32 {
+        i32::from(self as u8)
+    }
+}
+
+/// One item of a code list: name, value, description.
+pub type CodeItem<T> = (&'static str, T, &'static str);
+
+/// The value with `code` in `items`.
+pub fn decode_choice<T: Coded>(items: &[CodeItem<T>], code: i32) -> Option<T> {
+    items
+        .iter()
+        .find(|(_, v, _)| v.code() == code)
+        .map(|&(_, v, _)| v)
+}
+
+/// Road codes.
+pub const ROAD_CODES: &[CodeItem<RoadChoice>] = &[
+    (
+        "open",
+        RoadChoice::Open,
+        "open road behind an exogenous leader (vehicle 0)",
+    ),
+    ("ring", RoadChoice::Ring, "ring road of length ring_length"),
+];
+
+/// The seven vehicle kinds; names are the kernel's `VehicleKind::name`
+/// (checked by a test).
+pub const KIND_CODES: &[CodeItem<VehicleKind>] = &[
+    ("HV", VehicleKind::Hv, "human-driven: own spacing, noisy"),
+    ("AV", VehicleKind::Av, "automated: own spacing, no noise"),
+    (
+        "MAV",
+        VehicleKind::Mav,
+        "multi-anticipation automated: mean of own and leaders' spacings",
+    ),
+    (
+        "PCV",
+        VehicleKind::Pcv,
+        "partially connected: V2V group spacing, noisy",
+    ),
+    (
+        "PCAV",
+        VehicleKind::Pcav,
+        "partially connected and automated",
+    ),
+    (
+        "FCV",
+        VehicleKind::Fcv,
+        "fully connected: mean spacing of the road, noisy",
+    ),
+    ("FCAV", VehicleKind::Fcav, "fully connected and automated"),
+];
+
+/// Placement of the intelligent vehicles (docs/model.md §6).
+pub const PLACEMENT_CODES: &[CodeItem<PlacementChoice>] = &[
+    (
+        "random",
+        PlacementChoice::Random,
+        "uniform without replacement, from the run's placement stream",
+    ),
+    ("even", PlacementChoice::Even, "evenly spread"),
+    (
+        "block",
+        PlacementChoice::Block,
+        "one consecutive block, centred",
+    ),
+    (
+        "explicit",
+        PlacementChoice::Explicit,
+        "the vehicle indices in the positions parameter (mpr ignored)",
+    ),
+];
 
 /// Aggregation of the partially connected group's spacings.
-pub const GROUP_AGGREGATION_TYPE: EnumerationType = EnumerationType {
-    name: "GroupAggregation",
-    items: &[
-        (
-            "mean",
-            0,
-            "mean spacing of the group (the paper's PCV/PCAV)",
-        ),
-        ("min", 1, "minimum spacing of the group (cautious variant)"),
-    ],
-};
-
-/// Every enumeration type the table uses, in `TypeDefinitions` order.
-pub const ENUMERATION_TYPES: [&EnumerationType; 4] = [
-    &ROAD_TYPE,
-    &KIND_TYPE,
-    &PLACEMENT_TYPE,
-    &GROUP_AGGREGATION_TYPE,
+pub const GROUP_AGGREGATION_CODES: &[CodeItem<GroupAggregation>] = &[
+    (
+        "mean",
+        GroupAggregation::Mean,
+        "mean spacing of the group (the paper's PCV/PCAV)",
+    ),
+    (
+        "min",
+        GroupAggregation::Min,
+        "minimum spacing of the group (cautious variant)",
+    ),
 ];
+
+/// The codes of a choice parameter, as the variable table and
+/// `modelDescription.xml` show them: (name, code, description).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Codes {
+    /// The items in code order.
+    pub items: Vec<(&'static str, i32, &'static str)>,
+}
+
+impl Codes {
+    fn of<T: Coded>(items: &[CodeItem<T>]) -> Self {
+        let mut items: Vec<_> = items.iter().map(|&(n, v, d)| (n, v.code(), d)).collect();
+        items.sort_by_key(|&(_, c, _)| c);
+        Self { items }
+    }
+
+    /// Whether `code` is one of the items.
+    pub fn contains(&self, code: i32) -> bool {
+        self.items.iter().any(|&(_, c, _)| c == code)
+    }
+
+    /// The smallest code.
+    pub fn min(&self) -> i32 {
+        self.items.first().map_or(0, |&(_, c, _)| c)
+    }
+
+    /// The largest code.
+    pub fn max(&self) -> i32 {
+        self.items.last().map_or(0, |&(_, c, _)| c)
+    }
+
+    /// `"0 = open, 1 = ring"`.
+    pub fn listing(&self) -> String {
+        self.items
+            .iter()
+            .map(|(n, c, _)| format!("{c} = {n}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
 
 /// The FMI type of a variable.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -126,8 +224,6 @@ pub enum ValueType {
     Boolean,
     /// `fmi2String`.
     String,
-    /// An enumeration, accessed as `fmi2Integer`.
-    Enumeration(&'static EnumerationType),
 }
 
 /// The four access types of the FMI 2.0 get/set functions.
@@ -160,7 +256,7 @@ impl ValueType {
     pub const fn access(self) -> AccessType {
         match self {
             Self::Real => AccessType::Real,
-            Self::Integer | Self::Enumeration(_) => AccessType::Integer,
+            Self::Integer => AccessType::Integer,
             Self::Boolean => AccessType::Boolean,
             Self::String => AccessType::String,
         }
@@ -301,11 +397,13 @@ pub enum Param {
     RunIndex,
     /// First step of the metric window.
     WarmupSteps,
+    /// Most kernel steps one fmi2DoStep may take.
+    MaxSteps,
 }
 
 impl Param {
     /// Every parameter, in table order; `Param::ALL[p.index()] == p`.
-    pub const ALL: [Self; 20] = [
+    pub const ALL: [Self; 21] = [
         Self::Road,
         Self::Vehicles,
         Self::RingLength,
@@ -326,6 +424,7 @@ impl Param {
         Self::SeedLo,
         Self::RunIndex,
         Self::WarmupSteps,
+        Self::MaxSteps,
     ];
 
     /// Position of the parameter in [`Param::ALL`] (and its value reference).
@@ -413,6 +512,8 @@ pub struct Variable {
     pub start: Option<Value>,
     /// Unit, for Reals.
     pub unit: Option<&'static str>,
+    /// The codes of a choice parameter (an Integer with `min` and `max`).
+    pub codes: Option<Codes>,
     /// Description.
     pub description: String,
     /// What it reads or writes.
@@ -468,40 +569,109 @@ fn parameter_variable(
         initial: Some(Initial::Exact),
         start: Some(start),
         unit,
+        codes: None,
         description: description.to_owned(),
         binding: Binding::Parameter(param),
     }
+}
+
+/// A choice parameter: an Integer whose description lists its codes.
+fn choice_variable<T: Coded>(
+    param: Param,
+    name: &str,
+    items: &[CodeItem<T>],
+    start: T,
+    description: &str,
+) -> Variable {
+    let codes = Codes::of(items);
+    let description = format!("{description}; codes: {}", codes.listing());
+    Variable {
+        codes: Some(codes),
+        ..parameter_variable(
+            param,
+            name,
+            ValueType::Integer,
+            Value::Integer(start.code()),
+            None,
+            &description,
+        )
+    }
+}
+
+/// Default number of vehicles: the CLI's default (a root-package test checks
+/// every FMU default against the CLI's).
+pub const DEFAULT_VEHICLES: i32 = 100;
+/// Default ring length, m: the CLI's default.
+pub const DEFAULT_RING_LENGTH: f64 = 2500.0;
+/// Default master seed: the CLI's default.
+pub const DEFAULT_SEED: u64 = 1;
+/// Default of `max_kernel_steps`: the most kernel steps one `fmi2DoStep` may
+/// take (10^7 steps of a 400-vehicle road are a few seconds of work).
+pub const DEFAULT_MAX_KERNEL_STEPS: i32 = 10_000_000;
+
+/// The road the kernel defaults to, as a choice.
+fn default_road() -> (RoadChoice, f64) {
+    match Road::default() {
+        Road::Open { initial_spacing } => (RoadChoice::Open, initial_spacing),
+        Road::Ring { length } => (RoadChoice::Ring, length),
+    }
+}
+
+/// The open road's initial spacing the kernel defaults to, m.
+pub fn default_initial_spacing() -> f64 {
+    match Road::default() {
+        Road::Open { initial_spacing } => initial_spacing,
+        Road::Ring { .. } => unreachable!("the kernel's default road is open"),
+    }
+}
+
+/// The start value of `leader_speed`: the speed the kernel gives the leader
+/// for the default initial spacing, `V(s0)` clipped at 0 (9.667 m/s).
+pub fn default_leader_speed() -> f64 {
+    Params::default()
+        .equilibrium_speed(default_initial_spacing())
+        .max(0.0)
 }
 
 fn build_table() -> Vec<Variable> {
     use Param as P;
     use ValueType as T;
     let d = Params::default();
+    let fleet = Fleet::default();
+    let config = Config::default();
     let real = T::Real;
     let int = T::Integer;
+    let placement = match fleet.placement {
+        Placement::Random => PlacementChoice::Random,
+        Placement::Even => PlacementChoice::Even,
+        Placement::Block => PlacementChoice::Block,
+        Placement::Explicit(_) => PlacementChoice::Explicit,
+    };
+    let seed_half = |bits: u64| Value::Integer(bits as u32 as i32);
     let mut table = vec![
-        parameter_variable(
+        choice_variable(
             P::Road,
             "road",
-            T::Enumeration(&ROAD_TYPE),
-            Value::Integer(0),
-            None,
+            ROAD_CODES,
+            default_road().0,
             "open road behind an exogenous leader, or ring",
         ),
         parameter_variable(
             P::Vehicles,
             Field::Vehicles.name(),
             int,
-            Value::Integer(100),
+            Value::Integer(DEFAULT_VEHICLES),
             None,
-            "simulated vehicles N: followers on the open road (the leader is extra), all \
-             vehicles on the ring; 1 to 400",
+            &format!(
+                "simulated vehicles N: followers on the open road (the leader is extra), all \
+                 vehicles on the ring; 1 to {CAPACITY}"
+            ),
         ),
         parameter_variable(
             P::RingLength,
             Field::RingLength.name(),
             real,
-            Value::Real(2500.0),
+            Value::Real(DEFAULT_RING_LENGTH),
             Some("m"),
             "ring length L (ring only); vehicles start L/N apart at speed V(L/N)",
         ),
@@ -509,32 +679,31 @@ fn build_table() -> Vec<Variable> {
             P::InitialSpacing,
             Field::InitialSpacing.name(),
             real,
-            Value::Real(22.0),
+            Value::Real(default_initial_spacing()),
             Some("m"),
-            "initial spacing s0 (open road only); followers and leader start at V(s0)",
+            "initial spacing s0 (open road only); followers start at V(s0) (the leader drives \
+             at the leader_speed input, whose start value is V(22 m))",
         ),
-        parameter_variable(
+        choice_variable(
             P::Kind,
             "kind",
-            T::Enumeration(&KIND_TYPE),
-            Value::Integer(VehicleKind::Hv as i32),
-            None,
+            KIND_CODES,
+            fleet.kind,
             "the intelligent kind placed at market penetration rate mpr (HV: all human-driven)",
         ),
         parameter_variable(
             P::Mpr,
             Field::Mpr.name(),
             real,
-            Value::Real(0.0),
+            Value::Real(fleet.mpr),
             None,
             "market penetration rate p in [0, 1]: round(p N) vehicles are of the intelligent kind",
         ),
-        parameter_variable(
+        choice_variable(
             P::Placement,
             "placement",
-            T::Enumeration(&PLACEMENT_TYPE),
-            Value::Integer(0),
-            None,
+            PLACEMENT_CODES,
+            placement,
             "where the intelligent vehicles go",
         ),
         parameter_variable(
@@ -552,14 +721,14 @@ fn build_table() -> Vec<Variable> {
             int,
             Value::Integer(d.anticipation_depth as i32),
             None,
-            "multi-anticipation depth k of MAVs: own spacing and k-1 leaders' (1 makes a MAV an AV)",
+            "multi-anticipation depth k of MAVs: own spacing and k-1 leaders' (1 makes a MAV an \
+             AV); checked only when the road has a MAV",
         ),
-        parameter_variable(
+        choice_variable(
             P::GroupAggregation,
             "group_aggregation",
-            T::Enumeration(&GROUP_AGGREGATION_TYPE),
-            Value::Integer(d.group_aggregation as i32),
-            None,
+            GROUP_AGGREGATION_CODES,
+            d.group_aggregation,
             "how the partially connected group aggregates its spacings",
         ),
         parameter_variable(
@@ -592,8 +761,12 @@ fn build_table() -> Vec<Variable> {
             real,
             Value::Real(d.time_gap),
             Some("s"),
-            "time gap tau; also the internal step, so communication steps must be whole \
-             multiples of it",
+            &format!(
+                "time gap tau, also the kernel's step: the kernel steps at the instants \
+                 startTime + k tau, and a communication step runs those it passes; at least \
+                 {} s",
+                crate::instance::MIN_TIME_GAP
+            ),
         ),
         parameter_variable(
             P::Guard,
@@ -616,7 +789,7 @@ fn build_table() -> Vec<Variable> {
             P::SeedHi,
             "seed_hi",
             int,
-            Value::Integer(0),
+            seed_half(DEFAULT_SEED >> 32),
             None,
             "high 32 bits of the 64-bit master seed, as a two's-complement Integer",
         ),
@@ -624,7 +797,7 @@ fn build_table() -> Vec<Variable> {
             P::SeedLo,
             "seed_lo",
             int,
-            Value::Integer(1),
+            seed_half(DEFAULT_SEED & 0xFFFF_FFFF),
             None,
             "low 32 bits of the 64-bit master seed, as a two's-complement Integer: seed = \
              (seed_hi mod 2^32) * 2^32 + (seed_lo mod 2^32), as stopgo run --seed",
@@ -641,9 +814,18 @@ fn build_table() -> Vec<Variable> {
             P::WarmupSteps,
             "warmup_steps",
             int,
-            Value::Integer(0),
+            Value::Integer(config.warmup_steps as i32),
             None,
             "first step of the metric window of speed_std[k], >= 0",
+        ),
+        parameter_variable(
+            P::MaxSteps,
+            "max_kernel_steps",
+            int,
+            Value::Integer(DEFAULT_MAX_KERNEL_STEPS),
+            None,
+            "most kernel steps one fmi2DoStep may take, >= 1: a longer communication step \
+             returns fmi2Error and changes nothing (bounds the work of one call)",
         ),
     ];
     debug_assert!(
@@ -653,21 +835,25 @@ fn build_table() -> Vec<Variable> {
             .all(|(v, p)| v.binding == Binding::Parameter(p))
     );
 
-    let v0 = d.equilibrium_speed(22.0);
     table.push(Variable {
         name: Field::LeaderSpeed.name().to_owned(),
         value_reference: LEADER_SPEED_VR,
         value_type: real,
         causality: Causality::Input,
-        variability: Variability::Continuous,
+        // Discrete: the FMU samples it at the kernel's instants and never
+        // interpolates it, so importers should hold it, not ramp it.
+        variability: Variability::Discrete,
         initial: None,
-        start: Some(Value::Real(v0)),
+        start: Some(Value::Real(default_leader_speed())),
         unit: Some("m/s"),
-        description: "open-road leader speed from now on, held over each communication step \
-                      (ignored on the ring; speed[0] reads it back); if never set, the leader \
-                      drives at V(initial_spacing), which is the start value for the default \
-                      parameters"
+        description: "open-road leader speed, sampled at each kernel instant startTime + k \
+                      time_gap (a value set between instants takes effect at the next one); \
+                      the leader drives at this value, the start value until set, whatever \
+                      initial_spacing is (the start is V(22 m): set V(initial_spacing) for an \
+                      equilibrium start with another spacing); finite and >= 0 on both roads, \
+                      and ignored on the ring; speed[0] reads the value in force"
             .to_owned(),
+        codes: None,
         binding: Binding::LeaderSpeed,
     });
 
@@ -741,6 +927,7 @@ fn build_table() -> Vec<Variable> {
             initial: Some(Initial::Calculated),
             start: None,
             unit,
+            codes: None,
             description: description.to_owned(),
             binding: Binding::Output(output),
         });
@@ -785,7 +972,7 @@ fn build_table() -> Vec<Variable> {
                 "vehicle_kind",
                 int,
                 None,
-                "kind code as in the VehicleKind type (-1 for the leader)",
+                "kind code as the kind parameter's (-1 for the leader)",
                 Causality::CalculatedParameter,
                 Variability::Fixed,
             ),
@@ -801,6 +988,7 @@ fn build_table() -> Vec<Variable> {
                 initial: Some(Initial::Calculated),
                 start: None,
                 unit,
+                codes: None,
                 description: format!(
                     "vehicle {vehicle}: {what}; {unused} when no vehicle has this number \
                      (open road: 0 is the leader, followers 1..N; ring: 0..N-1)"
@@ -847,11 +1035,13 @@ mod tests {
 
     #[test]
     fn kind_items_are_the_kernels_kinds() {
-        assert_eq!(KIND_TYPE.items.len(), VehicleKind::ALL.len());
-        for (&(name, value, _), kind) in KIND_TYPE.items.iter().zip(VehicleKind::ALL) {
-            assert_eq!(name, kind.name());
-            assert_eq!(value, kind as i32);
+        assert_eq!(KIND_CODES.len(), VehicleKind::ALL.len());
+        for kind in VehicleKind::ALL {
+            let (name, _, _) = KIND_CODES.iter().find(|(_, k, _)| *k == kind).unwrap();
+            assert_eq!(*name, kind.name());
+            assert_eq!(decode_choice(KIND_CODES, kind as i32), Some(kind));
         }
+        assert_eq!(decode_choice(KIND_CODES, 7), None);
     }
 
     #[test]
@@ -876,6 +1066,31 @@ mod tests {
         assert_eq!(
             by_value_reference(LEADER_SPEED_VR).unwrap().name,
             F::LeaderSpeed.name()
+        );
+    }
+
+    #[test]
+    fn every_code_list_is_complete_and_unambiguous() {
+        for var in variables() {
+            let Some(codes) = &var.codes else { continue };
+            assert_eq!(var.value_type, ValueType::Integer, "{}", var.name);
+            let mut seen: Vec<i32> = codes.items.iter().map(|&(_, c, _)| c).collect();
+            seen.dedup();
+            assert_eq!(seen.len(), codes.items.len(), "{}", var.name);
+            let Some(Value::Integer(start)) = var.start else {
+                panic!("{} has no Integer start", var.name)
+            };
+            assert!(codes.contains(start), "{}", var.name);
+            assert!(var.description.contains(&codes.listing()), "{}", var.name);
+        }
+        assert_eq!(decode_choice(ROAD_CODES, 1), Some(RoadChoice::Ring));
+        assert_eq!(
+            decode_choice(PLACEMENT_CODES, 3),
+            Some(PlacementChoice::Explicit)
+        );
+        assert_eq!(
+            decode_choice(GROUP_AGGREGATION_CODES, 1),
+            Some(GroupAggregation::Min)
         );
     }
 

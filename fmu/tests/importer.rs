@@ -162,18 +162,21 @@ fn model_description_is_the_variable_table() {
             ValueType::Integer => "Integer",
             ValueType::Boolean => "Boolean",
             ValueType::String => "String",
-            ValueType::Enumeration(_) => "Enumeration",
         };
         assert_eq!(tag, expected_tag, "{}", v.name);
         assert_eq!(get(&attrs, "unit"), v.unit, "{}", v.name);
-        let declared = match v.value_type {
-            ValueType::Enumeration(t) => Some(t.name),
-            _ => None,
-        };
-        assert_eq!(get(&attrs, "declaredType"), declared, "{}", v.name);
+        assert_eq!(get(&attrs, "declaredType"), None, "{}", v.name);
+        // Choice parameters are Integers whose min and max span their codes.
+        let min_max = v
+            .codes
+            .as_ref()
+            .map(|c| (c.min().to_string(), c.max().to_string()));
+        let got =
+            get(&attrs, "min").map(|m| (m.to_owned(), get(&attrs, "max").unwrap().to_owned()));
+        assert_eq!(got, min_max, "{}", v.name);
         let start = get(&attrs, "start").map(|s| match v.value_type {
             ValueType::Real => Value::Real(s.parse().unwrap()),
-            ValueType::Integer | ValueType::Enumeration(_) => Value::Integer(s.parse().unwrap()),
+            ValueType::Integer => Value::Integer(s.parse().unwrap()),
             ValueType::Boolean => Value::Boolean(s.parse().unwrap()),
             ValueType::String => Value::String(s.to_owned()),
         });
@@ -209,7 +212,7 @@ fn every_declared_variable_is_reachable_through_the_binary() {
                 inst.get_real(&vr, &mut x).unwrap();
                 Value::Real(x[0])
             }
-            ValueType::Integer | ValueType::Enumeration(_) => {
+            ValueType::Integer => {
                 let mut x = [0];
                 inst.get_integer(&vr, &mut x).unwrap();
                 Value::Integer(x[0])
@@ -303,8 +306,13 @@ fn stepping_the_loaded_fmu_is_stepping_the_kernel() {
     inst.get_integer(&[variables::OUTPUT_VR_BASE + 7], &mut n)
         .unwrap();
     assert_eq!(n[0] as u64, steps);
-    // A step that is not a whole multiple of tau is refused.
-    assert!(inst.do_step(steps as f64 * tau, 1.0, true).is_err());
+    // A step that is not a whole multiple of tau runs the instants it passes.
+    let t = steps as f64 * tau;
+    inst.do_step(t, 1.0, true).unwrap();
+    assert_eq!(speeds_and_positions(&mut inst, 200), kernel_bits(&sim));
+    inst.do_step(t + 1.0, 1.0, true).unwrap();
+    sim.step();
+    assert_eq!(speeds_and_positions(&mut inst, 200), kernel_bits(&sim));
 }
 
 #[test]
