@@ -64,5 +64,6 @@ step "tests, release (the same golden files must hold)"
 cargo test --workspace --release
 
 step "FMU build and fmpy tests"
+bash scripts/fmu_importers.sh "$venv"
 bash fmu/build.sh
 "$venv/bin/python" -m pytest -q tests/python

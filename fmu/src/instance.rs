@@ -760,7 +760,7 @@ fn read_output(sim: &FmuSim, output: Output) -> Value {
     }
 }
 
-/// Element `vehicle` (MODEL.md numbering) of a per-vehicle array.
+/// Element `vehicle` (docs/model.md §1 numbering) of a per-vehicle array.
 fn read_vehicle(sim: &FmuSim, quantity: VehicleQuantity, vehicle: usize) -> Value {
     let open = matches!(sim.road(), Road::Open { .. });
     // Kernel slot i is follower i + 1 on the open road, vehicle i on the ring.

@@ -22,7 +22,7 @@ use stopgo_kernel::{Config, Field, Fleet, GroupAggregation, Params, Placement, R
 /// the ring); the kernel instance is `Sim<CAPACITY>`.
 pub const CAPACITY: usize = 400;
 
-/// Vehicle numbers of the per-vehicle arrays: `0..=CAPACITY` (MODEL.md
+/// Vehicle numbers of the per-vehicle arrays: `0..=CAPACITY` (docs/model.md §1
 /// numbering: on the open road 0 is the leader and followers are `1..=N`; on
 /// the ring vehicles are `0..N`).
 pub const VEHICLE_SLOTS: usize = CAPACITY + 1;
@@ -354,7 +354,7 @@ impl Value {
     }
 }
 
-/// The parameters, one per scenario field of MODEL.md.
+/// The parameters, one per scenario field (docs/model.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Param {
     /// Open road or ring.

@@ -75,6 +75,13 @@ def test_model_description_declares_the_interface(model_description):
     ]:
         assert by_name[p].causality == "parameter", p
     assert by_name["leader_speed"].causality == "input"
+    # Sampled at the kernel's instants, never interpolated: importers hold it.
+    assert by_name["leader_speed"].variability == "discrete"
+    # Choice parameters are Integer codes (libcosim and Ecos ignore Enumerations).
+    for p, hi in [("road", 1), ("kind", 6), ("placement", 3), ("group_aggregation", 1)]:
+        v = by_name[p]
+        assert v.type == "Integer" and int(v.min) == 0 and int(v.max) == hi, p
+        assert "codes: 0 = " in v.description, p
     for o in ["mean_speed", "speed_spread", "smallest_spacing", "stopped_fraction",
               "stopped_now", "guard_activations", "overlaps", "steps",
               "speed[400]", "position[0]", "spacing[400]", "speed_std[7]"]:
@@ -108,7 +115,7 @@ def test_ring_goes_stop_and_go(fmu_path):
     np.testing.assert_allclose(r["mean_speed"], speeds.mean(axis=1), rtol=1e-12)
     np.testing.assert_allclose(r["speed_spread"], speeds.std(axis=1), rtol=1e-9, atol=1e-12)
     np.testing.assert_array_equal(r["stopped_now"], (speeds == 0.0).mean(axis=1))
-    # MODEL.md: on a ring of HVs the spread grows until speeds saturate: stop-and-go.
+    # docs/model.md §2: on a ring of HVs the spread grows until speeds saturate: stop-and-go.
     spread = r["speed_spread"]
     assert spread[0] < 1e-12, "uniform start"
     # One step of noise from equilibrium: the spread is sigma = 0.25 (100 draws).
@@ -136,8 +143,10 @@ def test_open_road_noise_grows_down_the_platoon(fmu_path):
         window = r[f"speed[{k}]"][warmup:]
         np.testing.assert_allclose(r[f"speed_std[{k}]"][-1], window.std(), rtol=1e-9)
         assert np.isnan(r[f"speed_std[{k}]"][: warmup]).all()
-    # MODEL.md sanity law: the stationary std of follower n is sigma sqrt(2 n).
-    # 1800 states: the sample std of follower 1 (nearly white) is within 10 %.
+    # docs/model.md §2 sanity law: the stationary std of follower n is sigma sqrt(2 n).
+    # Follower 1's speed is MA(1) with lag-1 correlation -1/2, so the relative
+    # standard error of its sample std over T = 1800 states is sqrt(3 / T) / 2
+    # = 0.020: 10 % is five standard errors.
     std1 = r["speed[1]"][warmup:].std()
     assert abs(std1 / (0.25 * np.sqrt(2.0)) - 1.0) < 0.1, std1
     std = [r[f"speed[{k}]"][warmup:].std() for k in (1, 4, 16, 64)]
@@ -163,10 +172,10 @@ def test_leader_braking_propagates_as_newell_says(fmu_path):
     i0 = int(brake_at / TAU)
     speed = column_stack(r, "speed", range(n + 1))
     spacing = column_stack(r, "spacing", range(1, n + 1))
-    # The leader follows the input: V0 until 30 s (up to the last bits of
-    # fmpy's linear interpolation of the signal), then 5 m/s.
-    np.testing.assert_allclose(speed[: i0 + 1, 0], V0, rtol=1e-14)
-    np.testing.assert_allclose(speed[i0 + 1:, 0], 5.0, rtol=1e-14)
+    # The leader follows the input (discrete, so fmpy holds it): V0 until
+    # 30 s, then 5 m/s from the instant at 30 s on.
+    assert np.all(speed[: i0 + 1, 0] == V0)
+    assert np.all(speed[i0 + 1:, 0] == 5.0)
     np.testing.assert_allclose(np.diff(r["position[0]"]), TAU * speed[1:, 0], rtol=1e-12)
     # Newell without noise: every follower's speed is V of its spacing one
     # step earlier, to the bit (V(s) = min(u0, (s - s_j) / tau), clamped at 0).
@@ -294,7 +303,7 @@ def test_bad_calls_return_errors_and_the_process_survives(slave, model_descripti
     expect_error(s, lambda: f.fmi2GetReal(f.component, None, 1, None), "argument vr is NULL")
     f.reset()
     s.initialize()
-    expect_error(s, lambda: f.doStep(0.0, 1.0), "whole multiples of time_gap = 1.5")
+    expect_error(s, lambda: f.doStep(0.0, 0.0), "communicationStepSize = 0 is invalid")
     # After an error the instance is in the error state until reset.
     expect_error(s, lambda: f.doStep(0.0, TAU), "not allowed in state error")
     f.reset()
@@ -360,7 +369,7 @@ def test_set_debug_logging_is_honoured(slave):
                  "log category 'logNoSuchThing' is not declared")
 
 
-def test_time_is_start_plus_steps_times_tau(slave):
+def test_instants_are_start_plus_k_tau(slave):
     s = slave()
     s.initialize(start_time=1000.0)
     t = 1000.0
@@ -369,6 +378,11 @@ def test_time_is_start_plus_steps_times_tau(slave):
         t = 1000.0 + k * TAU
     assert s.integer("steps") == 2000
     assert s.fmu.getRealStatus(2) == 1000.0 + 2000 * TAU  # fmi2LastSuccessfulTime
+    # Steps of 1 s from 4000 s: the instants 4001.5, 4003, ... are taken as passed.
+    for k in range(9):
+        s.fmu.doStep(4000.0 + k, 1.0)
+    assert s.integer("steps") == 2006
+    assert s.fmu.getRealStatus(2) == 4009.0
 
 
 # ---- bit-exact agreement with the CLI ------------------------------------
@@ -383,7 +397,10 @@ SCENARIOS = {
     "open_pcv_even": (
         dict(road="open", vehicles=30, initial_spacing=20.0, kind="PCV", mpr=0.2,
              placement="even", horizon=150.0, warmup=0.0, runs=4),
-        dict(road=0, vehicles=30, initial_spacing=20.0, kind=3, mpr=0.2, placement=1),
+        # The leader drives at leader_speed's start value until it is set:
+        # V(20 m) here, as the CLI's default leader speed for this spacing.
+        dict(road=0, vehicles=30, initial_spacing=20.0, kind=3, mpr=0.2, placement=1,
+             leader_speed=(20.0 - 7.5) / 1.5),
     ),
 }
 
