@@ -253,7 +253,30 @@ pub fn documentation_html() -> String {
         );
     }
     h.push_str(
-        "</ul>\n<h2>Variables</h2>\n<table border=\"1\"><tr><th>name</th><th>vr</th>\
+        "</ul>\n<h2>Scenario fields and FMU variables</h2>\n<table border=\"1\">\
+         <tr><th>scenario field</th><th>FMU variable</th><th>note</th></tr>\n",
+    );
+    for (field, variable, note) in crate::variables::SCENARIO_FIELDS {
+        let code = |s: &str| {
+            if s == "-" {
+                "-".to_owned()
+            } else {
+                s.split(", ")
+                    .map(|n| format!("<code>{}</code>", escape(n)))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }
+        };
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{}</td></tr>",
+            code(field),
+            code(variable),
+            escape(note)
+        );
+    }
+    h.push_str(
+        "</table>\n<h2>Variables</h2>\n<table border=\"1\"><tr><th>name</th><th>vr</th>\
          <th>type</th><th>causality</th><th>variability</th><th>start</th><th>unit</th>\
          <th>description</th></tr>\n",
     );

@@ -532,6 +532,86 @@ pub const fn vehicle_vr(quantity: VehicleQuantity, vehicle: usize) -> u32 {
     VEHICLE_VR_BLOCK * (quantity as u32 + 1) + vehicle as u32
 }
 
+/// How the fields of a scenario file (and `stopgo run`'s options) map onto
+/// the FMU's variables: (scenario field, FMU variable, note). `-` marks a
+/// side that has no counterpart. `documentation/index.html` shows this
+/// table, and a root-package test checks it against the CLI's field list
+/// and against this variable table.
+pub const SCENARIO_FIELDS: &[(&str, &str, &str)] = &[
+    ("name", "-", "the importer names its instances"),
+    ("description", "-", ""),
+    ("road", "road", "Integer code: 0 = open, 1 = ring"),
+    ("vehicles", "vehicles", ""),
+    ("ring_length", "ring_length", "used on the ring only"),
+    (
+        "initial_spacing",
+        "initial_spacing",
+        "used on the open road only",
+    ),
+    ("kind", "kind", "Integer code: 0 = HV ... 6 = FCAV"),
+    (
+        "kinds",
+        "-",
+        "one kind per FMU instance: use several instances",
+    ),
+    ("mpr", "mpr", ""),
+    ("mprs", "-", "one MPR per FMU instance"),
+    (
+        "placement",
+        "placement",
+        "Integer code: 0 = random, 1 = even, 2 = block, 3 = explicit",
+    ),
+    (
+        "positions",
+        "positions",
+        "a String of indices separated by commas or spaces",
+    ),
+    ("anticipation_depth", "anticipation_depth", ""),
+    (
+        "group_aggregation",
+        "group_aggregation",
+        "Integer code: 0 = mean, 1 = min",
+    ),
+    ("sigma", "sigma", ""),
+    ("free_flow_speed", "free_flow_speed", ""),
+    ("jam_spacing", "jam_spacing", ""),
+    ("time_gap", "time_gap", "at least 0.001 s in the FMU"),
+    ("guard", "guard", ""),
+    ("min_spacing", "min_spacing", ""),
+    (
+        "horizon",
+        "-",
+        "the importer's stop time (any time: the FMU steps at the instants it passes)",
+    ),
+    (
+        "warmup",
+        "warmup_steps",
+        "in kernel steps, not seconds; default 0 (the CLI's warmup is 300 s = 200 steps)",
+    ),
+    (
+        "runs",
+        "-",
+        "one run per FMU instance; run_index picks which",
+    ),
+    (
+        "seed",
+        "seed_hi, seed_lo",
+        "the two 32-bit halves of the 64-bit seed, each as a two's-complement Integer",
+    ),
+    (
+        "leader_speed",
+        "leader_speed",
+        "an input, sampled at each instant; its start is V(22 m) = 9.667 m/s whatever \
+         initial_spacing is (the CLI's default is V(initial_spacing))",
+    ),
+    ("--run-index", "run_index", "stopgo run's option"),
+    (
+        "-",
+        "max_kernel_steps",
+        "FMU only: the most kernel steps one fmi2DoStep may take (default 10^7)",
+    ),
+];
+
 /// The whole table, sorted by value reference.
 pub fn variables() -> &'static [Variable] {
     &TABLE

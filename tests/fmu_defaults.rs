@@ -1,0 +1,188 @@
+//! Every default of the FMU equals the CLI's default for the same field
+//! (issue 13: one source for each number), except the differences listed in
+//! [`DIFFERENCES`], which the FMU's documentation states too.
+//!
+//! The CLI's defaults are read through its own code: the default scenario
+//! becomes a `Plan` (which fills in the road-specific defaults), and the
+//! `run` subcommand's arguments are parsed with nothing but a scenario. The
+//! FMU's are its variable table's start values, through the simulation it
+//! builds from them.
+
+use clap::Parser;
+use stopgo_fmu::variables::{self, Param, Value};
+use stopgo_fmu::{FmuSim, Instance};
+use stopgo_host::cli::{Cli, Command};
+use stopgo_host::plan::Plan;
+use stopgo_host::scenario::{PlacementKind, RoadKind, Scenario};
+use stopgo_kernel::Road;
+
+/// FMU parameters whose default is not the CLI's, and why.
+const DIFFERENCES: &[(&str, &str)] = &[
+    (
+        "warmup_steps",
+        "0: the FMU's metric window starts at once (an importer picks its own window); \
+         the CLI's warmup is 300 s = 200 steps",
+    ),
+    (
+        "max_kernel_steps",
+        "FMU only: the most kernel steps one fmi2DoStep may take (the CLI's horizon bounds its work)",
+    ),
+];
+
+fn fmu_sim(params: &[(Param, Value)]) -> Box<FmuSim> {
+    let mut inst = Instance::new();
+    for (p, v) in params {
+        inst.set(p.index() as u32, v.clone()).unwrap();
+    }
+    inst.parameters().build_sim().unwrap()
+}
+
+fn start(p: Param) -> Value {
+    variables::parameter(p).start.clone().unwrap()
+}
+
+#[test]
+fn every_fmu_default_is_the_clis() {
+    let open = Plan::new(&Scenario::default()).unwrap();
+    let ring = Plan::new(&Scenario {
+        road: RoadKind::Ring,
+        ..Scenario::default()
+    })
+    .unwrap();
+    let fmu_open = fmu_sim(&[]);
+    let fmu_ring = fmu_sim(&[(Param::Road, Value::Integer(1))]);
+    let run_index = match Cli::try_parse_from(["stopgo", "run", "scenario.toml"])
+        .unwrap()
+        .command
+    {
+        Command::Run(args) => args.run_index,
+        other => panic!("parsed {other:?}"),
+    };
+    let fmu = Instance::new();
+    let mut checked = Vec::new();
+    for p in Param::ALL {
+        let name = variables::parameter(p).name.as_str();
+        if DIFFERENCES.iter().any(|&(n, _)| n == name) {
+            checked.push(name);
+            continue;
+        }
+        match p {
+            Param::Road => assert!(matches!(fmu_open.road(), Road::Open { .. }) && !open.is_ring()),
+            Param::Vehicles => assert_eq!(fmu_open.vehicles(), open.vehicles),
+            Param::RingLength => assert_eq!(fmu_ring.road(), ring.road),
+            Param::InitialSpacing => assert_eq!(fmu_open.road(), open.road),
+            Param::Kind => assert_eq!(fmu_open.kinds(), open_kinds(&open)),
+            Param::Mpr => assert_eq!(start(p), Value::Real(open.arms[0].mpr)),
+            Param::Placement => {
+                assert_eq!(open.placement, PlacementKind::Random);
+                assert_eq!(
+                    start(p),
+                    Value::Integer(variables::PlacementChoice::Random as i32)
+                );
+            }
+            Param::Positions => {
+                assert!(open.positions.is_empty());
+                assert_eq!(start(p), Value::String(String::new()));
+            }
+            // The model parameters, all at once (the simulation holds them).
+            Param::AnticipationDepth
+            | Param::GroupAggregation
+            | Param::Sigma
+            | Param::FreeFlowSpeed
+            | Param::JamSpacing
+            | Param::TimeGap
+            | Param::Guard
+            | Param::MinSpacing => assert_eq!(fmu_open.params(), &open.params, "{name}"),
+            Param::SeedHi | Param::SeedLo => assert_eq!(fmu.parameters().seed(), open.seed),
+            Param::RunIndex => assert_eq!(start(p), Value::Integer(run_index as i32)),
+            Param::WarmupSteps | Param::MaxSteps => {
+                unreachable!("{name} is a listed difference")
+            }
+        }
+        checked.push(name);
+    }
+    assert_eq!(checked.len(), Param::ALL.len());
+    // The input: the CLI's leader drives at V(s0) by default, which is the
+    // start value of leader_speed at the default spacing (the FMU's leader
+    // drives at that start value whatever initial_spacing is: documented).
+    assert_eq!(open.leader_speed, None);
+    let Some(Value::Real(leader)) = &variables::by_value_reference(variables::LEADER_SPEED_VR)
+        .unwrap()
+        .start
+    else {
+        panic!("leader_speed has a Real start")
+    };
+    let cli_sim = FmuSim::new(&open.config(0), open.seed, 0).unwrap();
+    assert_eq!(leader.to_bits(), cli_sim.leader_speed().to_bits());
+    assert_eq!(
+        fmu_open.leader_speed().to_bits(),
+        cli_sim.leader_speed().to_bits()
+    );
+}
+
+/// The kinds the CLI's default run places (all HV).
+fn open_kinds(plan: &Plan) -> Vec<stopgo_kernel::VehicleKind> {
+    FmuSim::new(&plan.config(0), plan.seed, 0)
+        .unwrap()
+        .kinds()
+        .to_vec()
+}
+
+#[test]
+fn the_field_mapping_covers_every_scenario_field_and_fmu_parameter() {
+    let mapping = variables::SCENARIO_FIELDS;
+    for (field, _) in stopgo_host::scenario::FIELD_DOCS {
+        assert!(
+            mapping.iter().any(|&(f, _, _)| f == *field),
+            "scenario field {field} is missing from stopgo_fmu::variables::SCENARIO_FIELDS"
+        );
+    }
+    for &(field, _, _) in mapping {
+        assert!(
+            field == "-"
+                || field == "--run-index"
+                || stopgo_host::scenario::FIELD_DOCS
+                    .iter()
+                    .any(|(f, _)| f == &field),
+            "{field} in SCENARIO_FIELDS is not a scenario field"
+        );
+    }
+    let fmu_side: Vec<&str> = mapping
+        .iter()
+        .flat_map(|&(_, v, _)| v.split(", "))
+        .collect();
+    for var in variables::variables() {
+        let parameter_or_input = matches!(
+            var.causality,
+            variables::Causality::Parameter | variables::Causality::Input
+        );
+        if parameter_or_input {
+            assert!(
+                fmu_side.contains(&var.name.as_str()),
+                "FMU variable {} is missing from SCENARIO_FIELDS",
+                var.name
+            );
+        }
+    }
+    for name in fmu_side.iter().filter(|&&n| n != "-") {
+        assert!(
+            variables::variables().iter().any(|v| v.name == *name),
+            "{name} in SCENARIO_FIELDS is not an FMU variable"
+        );
+    }
+    // The documented differences are in the FMU's documentation, in the
+    // mapping's notes.
+    let html = stopgo_fmu::documentation_html();
+    let section = html
+        .split("<h2>Scenario fields and FMU variables</h2>")
+        .nth(1)
+        .and_then(|rest| rest.split("</table>").next())
+        .expect("documentation/index.html has the mapping section");
+    for (name, _) in DIFFERENCES {
+        assert!(
+            section.contains(&format!("<code>{name}</code>")),
+            "{name} is not in the mapping section of documentation/index.html"
+        );
+    }
+    assert!(section.contains("default 0 (the CLI&apos;s warmup is 300 s = 200 steps)"));
+}
