@@ -1,6 +1,6 @@
 //! Every default of the FMU equals the CLI's default for the same field
-//! (issue 13: one source for each number), except the differences listed in
-//! [`DIFFERENCES`], which the FMU's documentation states too.
+//! (one source for each number), except the differences listed in
+//! [`DIFFERENCES`], which the README's FMU table states too.
 //!
 //! The CLI's defaults are read through its own code: the default scenario
 //! becomes a `Plan` (which fills in the road-specific defaults), and the
@@ -129,60 +129,29 @@ fn open_kinds(plan: &Plan) -> Vec<stopgo_kernel::VehicleKind> {
 }
 
 #[test]
-fn the_field_mapping_covers_every_scenario_field_and_fmu_parameter() {
-    let mapping = variables::SCENARIO_FIELDS;
-    for (field, _) in stopgo_host::scenario::FIELD_DOCS {
-        assert!(
-            mapping.iter().any(|&(f, _, _)| f == *field),
-            "scenario field {field} is missing from stopgo_fmu::variables::SCENARIO_FIELDS"
-        );
-    }
-    for &(field, _, _) in mapping {
-        assert!(
-            field == "-"
-                || field == "--run-index"
-                || stopgo_host::scenario::FIELD_DOCS
-                    .iter()
-                    .any(|(f, _)| f == &field),
-            "{field} in SCENARIO_FIELDS is not a scenario field"
-        );
-    }
-    let fmu_side: Vec<&str> = mapping
-        .iter()
-        .flat_map(|&(_, v, _)| v.split(", "))
-        .collect();
-    for var in variables::variables() {
-        let parameter_or_input = matches!(
-            var.causality,
-            variables::Causality::Parameter | variables::Causality::Input
-        );
-        if parameter_or_input {
-            assert!(
-                fmu_side.contains(&var.name.as_str()),
-                "FMU variable {} is missing from SCENARIO_FIELDS",
-                var.name
-            );
-        }
-    }
-    for name in fmu_side.iter().filter(|&&n| n != "-") {
-        assert!(
-            variables::variables().iter().any(|v| v.name == *name),
-            "{name} in SCENARIO_FIELDS is not an FMU variable"
-        );
-    }
-    // The documented differences are in the FMU's documentation, in the
-    // mapping's notes.
-    let html = stopgo_fmu::documentation_html();
-    let section = html
-        .split("<h2>Scenario fields and FMU variables</h2>")
+fn the_differences_are_in_the_readmes_fmu_table() {
+    // tests/readme.rs checks that the table lists every variable; here each
+    // listed difference must have its row's "difference" cell filled in.
+    let readme = include_str!("../README.md");
+    let section = readme
+        .split("### FMU parameters")
         .nth(1)
-        .and_then(|rest| rest.split("</table>").next())
-        .expect("documentation/index.html has the mapping section");
+        .expect("README has a section `### FMU parameters`");
     for (name, _) in DIFFERENCES {
+        let row = section
+            .lines()
+            .take_while(|l| !l.starts_with('#'))
+            .find(|l| {
+                l.starts_with('|')
+                    && l.split('|')
+                        .nth(2)
+                        .is_some_and(|c| c.contains(&format!("`{name}`")))
+            })
+            .unwrap_or_else(|| panic!("{name} has no row in the README's FMU table"));
+        let difference = row.split('|').nth(3).unwrap_or("").trim();
         assert!(
-            section.contains(&format!("<code>{name}</code>")),
-            "{name} is not in the mapping section of documentation/index.html"
+            !difference.is_empty(),
+            "{name}'s row says no difference: {row}"
         );
     }
-    assert!(section.contains("default 0 (the CLI&apos;s warmup is 300 s = 200 steps)"));
 }

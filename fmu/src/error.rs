@@ -85,6 +85,13 @@ pub enum FmuError {
         /// The limit, `max_kernel_steps`.
         limit: u64,
     },
+    /// The step would take the run past the kernel's `MAX_STEPS`.
+    BeyondMaxSteps {
+        /// Where the step would end, s.
+        end: f64,
+        /// Kernel steps the run would then have taken.
+        reached: f64,
+    },
     /// The step would pass the stop time given to fmi2SetupExperiment.
     BeyondStopTime {
         /// Where the step would end, s.
@@ -198,6 +205,14 @@ impl fmt::Display for FmuError {
                  communication steps or raise max_kernel_steps",
                 short(*end),
                 short(*needed)
+            ),
+            Self::BeyondMaxSteps { end, reached } => write!(
+                f,
+                "the step to time {} would take the run to {} kernel steps: allowed is at \
+                 most MAX_STEPS = {} per run (the kernel's range of finite, resolved states)",
+                short(*end),
+                short(*reached),
+                stopgo_kernel::MAX_STEPS
             ),
             Self::BeyondStopTime { end, stop } => write!(
                 f,

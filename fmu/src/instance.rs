@@ -28,8 +28,9 @@
 //!
 //! Work is bounded: one `fmi2DoStep` takes at most `max_kernel_steps`
 //! kernel steps (a parameter, default 10^7), `time_gap` is at least
-//! [`MIN_TIME_GAP`], and a step that does not advance time in floating point
-//! (`t + h == t`) is refused.
+//! [`MIN_TIME_GAP`], a run ends at the kernel's [`stopgo_kernel::MAX_STEPS`]
+//! (the range over which it guarantees finite, resolved states), and a step
+//! that does not advance time in floating point (`t + h == t`) is refused.
 
 use crate::error::{FmuError, echo, short};
 use crate::variables::{
@@ -43,13 +44,14 @@ use stopgo_kernel::{
 /// The kernel instance of the FMU.
 pub type FmuSim = Sim<CAPACITY>;
 
-/// Tolerance of the instants, in steps of `tau` (see the module docs).
-pub const STEP_TOLERANCE: f64 = 1e-9;
+/// Tolerance of the instants, in steps of `tau` (see the module docs): the
+/// kernel's tolerance of "a whole number of steps".
+pub use stopgo_kernel::STEP_TOLERANCE;
 
-/// Smallest `time_gap` the FMU accepts, s. With the default
-/// `max_kernel_steps` a communication step of one second then needs at most
-/// 1000 kernel steps.
-pub const MIN_TIME_GAP: f64 = 1e-3;
+/// Smallest `time_gap`, s: the kernel's bound (`Config::validate` refuses
+/// less). With it one second of communication step is at most 1000 kernel
+/// steps.
+pub use stopgo_kernel::MIN_TIME_GAP;
 
 /// How finely the start time must resolve a step: `4 * 2^-52 * |startTime|`
 /// (a few ulps) must be at most this fraction of `tau`.
@@ -310,8 +312,8 @@ impl Parameters {
 
     /// Builds the kernel simulation these parameters describe (validated by
     /// [`Sim::new`], so the FMU refuses what the CLI refuses), after the
-    /// FMU's own checks: `time_gap >= MIN_TIME_GAP`, `max_kernel_steps >= 1`,
-    /// and `anticipation_depth` only when the road has a MAV.
+    /// FMU's own checks: `max_kernel_steps >= 1`, and `anticipation_depth`
+    /// only when the road has a MAV.
     pub fn build_sim(&self) -> Result<Box<FmuSim>, FmuError> {
         let positions = self.positions()?;
         let vehicles = self.integer(Param::Vehicles);
@@ -322,13 +324,6 @@ impl Parameters {
         })?;
         self.max_kernel_steps()?;
         let time_gap = self.real(Param::TimeGap);
-        if time_gap < MIN_TIME_GAP {
-            return Err(FmuError::InvalidParameter {
-                name: Field::TimeGap.name().to_owned(),
-                value: short(time_gap),
-                allowed: format!("at least {MIN_TIME_GAP} s in the FMU"),
-            });
-        }
         let road = match self.choice(Param::Road, variables::ROAD_CODES) {
             RoadChoice::Open => Road::Open {
                 initial_spacing: self.real(Param::InitialSpacing),
@@ -716,10 +711,15 @@ impl Instance {
                 return Err(FmuError::BeyondStopTime { end, stop });
             }
         }
-        let needed = self.instants_reached(end, tau) - sim.steps() as f64;
+        let reached = self.instants_reached(end, tau);
+        let needed = reached - sim.steps() as f64;
         let within_limit = needed <= limit as f64; // false for NaN and inf too
         if !within_limit {
             return Err(FmuError::TooManySteps { end, needed, limit });
+        }
+        let within_range = reached <= stopgo_kernel::MAX_STEPS as f64;
+        if !within_range {
+            return Err(FmuError::BeyondMaxSteps { end, reached });
         }
         // 0 <= needed <= limit < 2^63 (needed is negative only if the
         // master's time went back within the slack: no step then).
@@ -975,7 +975,7 @@ mod tests {
 
     #[test]
     fn the_instant_tolerance_is_relative_to_tau() {
-        for tau in [1.5, 0.01, 40.0] {
+        for tau in [1.5, 0.01, 10.0] {
             let mut inst = initialized(&[(Param::TimeGap, Value::Real(tau))]);
             // Within a billionth of a step before the instant: reached.
             inst.do_step(0.0, tau * (1.0 - 1e-10)).unwrap();
@@ -1071,9 +1071,21 @@ mod tests {
         let e = inst.exit_initialization_mode().unwrap_err();
         assert!(
             e.to_string()
-                .starts_with("time_gap = 0.000000001 is invalid: allowed is at least 0.001 s"),
+                .starts_with("time_gap = 1e-9 is invalid: allowed is 0.001 to 10"),
             "{e}"
         );
+        // A run ends at the kernel's MAX_STEPS, whatever max_kernel_steps allows.
+        let mut inst = initialized(&[(Param::MaxSteps, Value::Integer(i32::MAX))]);
+        let e = inst
+            .do_step(0.0, (stopgo_kernel::MAX_STEPS + 1) as f64 * 1.5)
+            .unwrap_err();
+        assert!(matches!(e, FmuError::BeyondMaxSteps { .. }), "{e}");
+        assert!(
+            e.to_string()
+                .contains("allowed is at most MAX_STEPS = 100000000"),
+            "{e}"
+        );
+        assert_eq!(inst.sim().unwrap().steps(), 0);
         let mut inst = Instance::new();
         inst.set(Param::MaxSteps.index() as u32, Value::Integer(0))
             .unwrap();

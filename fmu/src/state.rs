@@ -27,6 +27,7 @@
 use crate::error::{FmuError, short};
 use crate::instance::{FmuSim, Instance, Parameters, Phase, phase_from_code};
 use crate::variables::{self, Param, Value};
+use stopgo_kernel::state::crc32;
 use stopgo_kernel::{Road, Sim, check_leader_speed};
 
 /// Magic bytes that open every serialized FMU state.
@@ -36,18 +37,6 @@ pub const FMU_STATE_VERSION: u32 = 2;
 
 /// Bytes before the payload: magic, version, payload length, CRC-32.
 pub const HEADER_LEN: usize = 8 + 4 + 8 + 4;
-
-/// CRC-32 (IEEE 802.3, reflected, as zlib's `crc32`) of `bytes`.
-pub fn crc32(bytes: &[u8]) -> u32 {
-    let mut crc = !0u32;
-    for &b in bytes {
-        crc ^= u32::from(b);
-        for _ in 0..8 {
-            crc = (crc >> 1) ^ (0xEDB8_8320 & (crc & 1).wrapping_neg());
-        }
-    }
-    !crc
-}
 
 /// Serializes `instance`.
 pub fn encode(instance: &Instance) -> Vec<u8> {

@@ -168,7 +168,7 @@ def test_work_is_bounded_and_time_always_advances(slave):
     s.fmu.reset()
     s.set(time_gap=1e-9)
     s.fmu.enterInitializationMode()
-    expect_error(s, s.fmu.exitInitializationMode, "allowed is at least 0.001 s")
+    expect_error(s, s.fmu.exitInitializationMode, "time_gap = 1e-9 is invalid: allowed is 0.001 to 10")
     # Sixteen tiny steps then a normal one: the master's time and the FMU's agree.
     s.fmu.reset()
     s.initialize()
