@@ -32,7 +32,7 @@
 //! (the range over which it guarantees finite, resolved states), and a step
 //! that does not advance time in floating point (`t + h == t`) is refused.
 
-use crate::error::{FmuError, echo, short};
+use crate::error::{FmuError, echo};
 use crate::variables::{
     self, AccessType, Binding, CAPACITY, Causality, Output, Param, PlacementChoice, RoadChoice,
     Value, Variable, VehicleQuantity, decode_choice,
@@ -645,11 +645,7 @@ impl Instance {
     /// the ring), and sampled by the current instant if the FMU's time is
     /// at one, else by the next.
     fn set_leader_speed(&mut self, v: f64) -> Result<(), FmuError> {
-        check_leader_speed(v).map_err(|_| FmuError::InvalidParameter {
-            name: Field::LeaderSpeed.name().to_owned(),
-            value: short(v),
-            allowed: "finite and >= 0 (on both roads; the ring ignores it)".to_owned(),
-        })?;
+        check_leader_speed(v)?;
         let stepping = self.phase == Phase::StepComplete;
         let at_instant = match &self.sim {
             Some(sim) if stepping => {
@@ -1159,7 +1155,7 @@ mod tests {
         assert_eq!(ring.sim().unwrap(), &before);
         for bad in [f64::NAN, f64::INFINITY, -1.0] {
             let e = ring.set(leader, Value::Real(bad)).unwrap_err();
-            assert!(e.to_string().contains("allowed is finite and >= 0"), "{e}");
+            assert!(e.to_string().starts_with("leader_speed = "), "{e}");
         }
     }
 
@@ -1213,7 +1209,28 @@ mod tests {
 
     #[test]
     fn invalid_parameters_name_the_variable() {
-        let cases: [(Param, Value, &str); 7] = [
+        // Everything that could make a state non-finite over the kernel's
+        // MAX_STEPS is refused here (the kernel's Config::validate), naming
+        // the field.
+        let huge = Value::Real(f64::MAX);
+        let cases: [(Param, Value, &str); 12] = [
+            (
+                Param::InitialSpacing,
+                huge.clone(),
+                "initial_spacing = 1.7976931348623157e308",
+            ),
+            (
+                Param::FreeFlowSpeed,
+                huge.clone(),
+                "free_flow_speed = 1.7976931348623157e308",
+            ),
+            (
+                Param::JamSpacing,
+                huge.clone(),
+                "jam_spacing = 1.7976931348623157e308",
+            ),
+            (Param::Sigma, huge.clone(), "sigma = 1.7976931348623157e308"),
+            (Param::TimeGap, huge, "time_gap = 1.7976931348623157e308"),
             (Param::Vehicles, Value::Integer(401), "vehicles = 401"),
             (Param::Vehicles, Value::Integer(-2), "vehicles = -2"),
             (Param::Sigma, Value::Real(-1.0), "sigma = -1"),
@@ -1232,6 +1249,18 @@ mod tests {
             inst.enter_initialization_mode().unwrap();
             let e = inst.exit_initialization_mode().unwrap_err();
             assert!(e.to_string().starts_with(text), "{e}");
+        }
+        // The leader's speed: refused when set, on both roads alike.
+        for road in [0, 1] {
+            let mut inst = initialized(&[(Param::Road, Value::Integer(road))]);
+            let e = inst
+                .set(variables::LEADER_SPEED_VR, Value::Real(f64::MAX))
+                .unwrap_err();
+            assert!(
+                e.to_string()
+                    .starts_with("leader_speed = 1.7976931348623157e308 is invalid"),
+                "{e}"
+            );
         }
         let mut inst = Instance::new();
         let e = inst
