@@ -372,8 +372,8 @@ impl Parameters {
                 free_flow_speed: self.real(Param::FreeFlowSpeed),
                 jam_spacing: self.real(Param::JamSpacing),
                 time_gap,
-                sigma: self.real(Param::Sigma),
-                guard: self.boolean(Param::Guard),
+                sigma: stopgo_kernel::Sigma::constant(self.real(Param::Sigma)),
+                guard: stopgo_kernel::GuardMode::from_bool(self.boolean(Param::Guard)),
                 min_spacing: self.real(Param::MinSpacing),
                 anticipation_depth,
                 group_aggregation: self

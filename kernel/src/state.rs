@@ -7,18 +7,26 @@
 //! ```text
 //! magic  b"STOPGOst"          8 bytes
 //! version u32 = STATE_VERSION, vehicles u32
-//! params: free_flow_speed f64, jam_spacing f64, time_gap f64, sigma f64,
-//!         guard u8, min_spacing f64, anticipation_depth u32, group_aggregation u8
+//! params: free_flow_speed f64, jam_spacing f64, time_gap f64,
+//!         sigma: point count u8, MAX_SIGMA_POINTS x (speed f64, sigma f64)
+//!                (unused points zero),
+//!         guard mode code u8, min_spacing f64, anticipation_depth u32,
+//!         group_aggregation u8
 //! road: tag u8 (0 open, 1 ring), initial_spacing or length f64
 //! warmup_steps u64, steps u64
 //! leader_position f64, leader_speed f64, group_spacing f64, mean_spacing f64
-//! noise generator state 32 bytes (xoshiro256++ words)
-//! metrics: window_count u64, min_spacing f64, guard_activations u64,
-//!          overlaps u64, stopped_vehicle_steps u64, vehicle_steps u64
-//! per vehicle: kind u8, position f64, speed f64, spacing f64,
-//!              speed_mean f64, speed_m2 f64
+//! noise_state 32 bytes (the xoshiro256++ words)
+//! metrics: window_count u64, min_spacing_seen f64, guard_activations u64,
+//!          guard_fallbacks u64, overlaps u64, stopped_vehicle_steps u64,
+//!          vehicle_steps u64, wave_dx f64, wave_dt f64, wave_pairs u64
+//! per vehicle: vehicle_kind u8, position f64, speed f64, spacing f64,
+//!              speed_mean f64, speed_m2 f64,
+//!              front_armed u8, front_time f64, front_position f64
 //! crc32 u32: CRC-32 (IEEE, as zlib's) of every byte before it
 //! ```
+//!
+//! A [`StateError`] names a field as this layout does (parameters as
+//! [`Field`](crate::Field) names them).
 //!
 //! # Validation
 //! [`Sim::decode`] accepts exactly the states a simulation can reach, so a
@@ -45,8 +53,8 @@
 //!   free_flow_speed^2]` (both exactly 0 before the window).
 
 use crate::config::{
-    Config, Fleet, GroupAggregation, MAX_SPEED, MAX_STEPS, Params, Road, VehicleKind,
-    check_leader_speed,
+    Config, Fleet, GroupAggregation, GuardMode, MAX_SIGMA_POINTS, MAX_SPEED, MAX_STEPS, Params,
+    Road, Sigma, VehicleKind, check_leader_speed,
 };
 use crate::error::StateError;
 use crate::sim::Sim;
@@ -55,12 +63,15 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 /// Magic bytes that open every saved state.
 pub const STATE_MAGIC: [u8; 8] = *b"STOPGOst";
-/// The format version this kernel writes and reads (2: CRC-32 and full
-/// validation; version 1 had neither and is refused).
+/// The format version this kernel writes and reads (2: CRC-32, full
+/// validation, guard modes, sigma tables and the wave-speed accumulators;
+/// version 1 had none of them and is refused).
 pub const STATE_VERSION: u32 = 2;
 
-const HEADER_LEN: usize = 8 + 4 + 4 + (8 * 4 + 1 + 8 + 4 + 1) + (1 + 8) + 16 + 32 + 32 + 48;
-const PER_VEHICLE_LEN: usize = 1 + 5 * 8;
+const SIGMA_LEN: usize = 1 + MAX_SIGMA_POINTS * 16;
+const HEADER_LEN: usize =
+    8 + 4 + 4 + (8 * 3 + SIGMA_LEN + 1 + 8 + 4 + 1) + (1 + 8) + 16 + 32 + 32 + 80;
+const PER_VEHICLE_LEN: usize = 1 + 5 * 8 + 1 + 2 * 8;
 const CRC_LEN: usize = 4;
 
 /// Bytes needed to save a simulation of `vehicles` vehicles.
@@ -189,8 +200,14 @@ impl<const CAP: usize> Sim<CAP> {
         w.f64(p.free_flow_speed);
         w.f64(p.jam_spacing);
         w.f64(p.time_gap);
-        w.f64(p.sigma);
-        w.u8(u8::from(p.guard));
+        let sigma = p.sigma.points();
+        w.u8(sigma.len() as u8);
+        for i in 0..MAX_SIGMA_POINTS {
+            let (speed, value) = sigma.get(i).copied().unwrap_or((0.0, 0.0));
+            w.f64(speed);
+            w.f64(value);
+        }
+        w.u8(p.guard.code());
         w.f64(p.min_spacing);
         w.u32(p.anticipation_depth as u32);
         w.u8(p.group_aggregation as u8);
@@ -215,9 +232,13 @@ impl<const CAP: usize> Sim<CAP> {
         w.u64(m.window_count);
         w.f64(m.min_spacing);
         w.u64(m.guard_activations);
+        w.u64(m.guard_fallbacks);
         w.u64(m.overlaps);
         w.u64(m.stopped_vehicle_steps);
         w.u64(m.vehicle_steps);
+        w.f64(m.wave_dx);
+        w.f64(m.wave_dt);
+        w.u64(m.wave_pairs);
         for i in 0..self.vehicles() {
             w.u8(self.kinds[i] as u8);
             w.f64(self.position[i]);
@@ -225,6 +246,9 @@ impl<const CAP: usize> Sim<CAP> {
             w.f64(self.spacing[i]);
             w.f64(m.speed_mean[i]);
             w.f64(m.speed_m2[i]);
+            w.u8(u8::from(m.front_armed[i]));
+            w.f64(m.front[i].time);
+            w.f64(m.front[i].position);
         }
         let crc = crc32(&w.buf[..w.at]);
         w.u32(crc);
@@ -270,16 +294,34 @@ impl<const CAP: usize> Sim<CAP> {
         if stored != computed {
             return Err(StateError::Checksum { stored, computed });
         }
+        let free_flow_speed = r.f64();
+        let jam_spacing = r.f64();
+        let time_gap = r.f64();
+        let sigma_len = usize::from(r.u8());
+        let mut sigma_points = [(0.0, 0.0); MAX_SIGMA_POINTS];
+        for point in &mut sigma_points {
+            *point = (r.f64(), r.f64());
+        }
+        // The unused points are written as zero bits; anything else is refused.
+        let sigma_range = "1 to MAX_SIGMA_POINTS = 16 points, unused points zero";
+        let unused = sigma_points
+            .get(sigma_len..)
+            .ok_or(invalid("sigma", sigma_range))?;
+        if unused
+            .iter()
+            .any(|p| p.0.to_bits() != 0 || p.1.to_bits() != 0)
+        {
+            return Err(invalid("sigma", sigma_range));
+        }
+        let sigma =
+            Sigma::table(&sigma_points[..sigma_len]).map_err(|_| invalid("sigma", sigma_range))?;
         let params = Params {
-            free_flow_speed: r.f64(),
-            jam_spacing: r.f64(),
-            time_gap: r.f64(),
-            sigma: r.f64(),
-            guard: match r.u8() {
-                0 => false,
-                1 => true,
-                _ => return Err(invalid("guard", "0 (off) or 1 (on)")),
-            },
+            free_flow_speed,
+            jam_spacing,
+            time_gap,
+            sigma,
+            guard: GuardMode::from_code(r.u8())
+                .ok_or(invalid("guard", "0 (exact), 1 (conservative) or 2 (off)"))?,
             min_spacing: r.f64(),
             anticipation_depth: r.u32() as usize,
             group_aggregation: match r.u8() {
@@ -324,9 +366,13 @@ impl<const CAP: usize> Sim<CAP> {
         m.window_count = r.u64();
         m.min_spacing = r.f64();
         m.guard_activations = r.u64();
+        m.guard_fallbacks = r.u64();
         m.overlaps = r.u64();
         m.stopped_vehicle_steps = r.u64();
         m.vehicle_steps = r.u64();
+        m.wave_dx = r.f64();
+        m.wave_dt = r.f64();
+        m.wave_pairs = r.u64();
         for _ in 0..n {
             let kind = VehicleKind::from_code(r.u8())
                 .ok_or(invalid("vehicle_kind", "a kind code 0 to 6"))?;
@@ -337,6 +383,18 @@ impl<const CAP: usize> Sim<CAP> {
             let _ = sim.spacing.push(r.f64());
             let _ = sim.metrics.speed_mean.push(r.f64());
             let _ = sim.metrics.speed_m2.push(r.f64());
+            let armed = match r.u8() {
+                0 => false,
+                1 => true,
+                _ => return Err(invalid("front_armed", "0 or 1")),
+            };
+            let _ = sim.metrics.front_armed.push(armed);
+            let time = r.f64();
+            let position = r.f64();
+            let _ = sim
+                .metrics
+                .front
+                .push(crate::wave::Front { time, position });
         }
         sim.derive();
         sim.check(&config)?;
@@ -462,6 +520,46 @@ impl<const CAP: usize> Sim<CAP> {
             "speed_mean/speed_m2",
             "exactly 0 before the window; then means 0 to free_flow_speed and sums of squares \
              0 to window_count * free_flow_speed^2",
+        )?;
+
+        // The guard's fallbacks (at most one a step) and the wave-speed
+        // accumulators (at most one pair a vehicle-step; each pair's dt lies
+        // in (0, PAIR_WINDOW_STEPS * tau], its |dx| within the position bound).
+        require(
+            m.guard_fallbacks <= steps,
+            "guard_fallbacks",
+            "at most one a step",
+        )?;
+        require(
+            m.wave_pairs <= m.vehicle_steps,
+            "wave_pairs",
+            "at most vehicle_steps",
+        )?;
+        let pairs = m.wave_pairs as f64;
+        let dt_max = pairs * crate::wave::PAIR_WINDOW_STEPS * p.time_gap * slack;
+        let dx_max = pairs * (follower_bound + extent);
+        let wave_ok = if m.wave_pairs == 0 {
+            m.wave_dt.to_bits() == 0 && m.wave_dx.to_bits() == 0
+        } else {
+            m.wave_dt > 0.0 && m.wave_dt <= dt_max && m.wave_dx.abs() <= dx_max
+        };
+        require(
+            wave_ok,
+            "wave_dx/wave_dt",
+            "exactly 0 with no pair; then dt in (0, pairs * 3 * time_gap] and |dx| within \
+             the position bound",
+        )?;
+        let front_time_max = travel * slack;
+        let fronts_ok = m.front.iter().all(|f| {
+            *f == crate::wave::NO_FRONT
+                || (f.time >= 0.0
+                    && f.time <= front_time_max
+                    && in_bound(f.position, follower_bound))
+        });
+        require(
+            fronts_ok,
+            "front_time/front_position",
+            "no front yet, or a time within the run and a position within the position bound",
         )
     }
 }

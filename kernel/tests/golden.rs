@@ -1,21 +1,29 @@
 //! Bit-exact golden outputs: the random stream, the normal sampler, and a
-//! fixed-seed trajectory of every kind on both roads with the guard on and
-//! off, each compared through `f64::to_bits` with a file under
-//! `tests/golden/`. The same files must hold in debug and release builds and
-//! on every platform.
+//! fixed-seed trajectory of every kind on both roads under every guard mode
+//! (exact, conservative, off), each compared through `f64::to_bits` with a
+//! file under `kernel/tests/golden/`. The same files must hold in debug and
+//! release builds and on every platform.
+//!
+//! This test lives in the kernel crate and uses only the kernel's own
+//! dependencies, so it builds for any target the kernel builds for
+//! (`cargo test -p stopgo-kernel --test golden --target wasm32-wasip1`, or
+//! aarch64 and s390x under qemu-user). The expected files are compiled in
+//! (`include_str!`), so the test reads no file at run time.
 //!
 //! Regenerate (only when the model is meant to change, with the reason in
-//! the commit message):
+//! the commit message), then review `git diff kernel/tests/golden`:
 //!
 //! ```text
-//! STOPGO_BLESS=1 cargo test --test golden
+//! STOPGO_BLESS=1 cargo test -p stopgo-kernel --test golden
 //! ```
+//!
+//! A bless run rewrites the files and then fails, so that it can never pass
+//! for a test run; run the tests again without `STOPGO_BLESS` to check.
 
 use rand_core::Rng;
 use std::fmt::Write as _;
-use std::path::PathBuf;
 use stopgo_kernel::noise::{Stream, standard_normal, stream_rng};
-use stopgo_kernel::{Config, Placement, Sim, VehicleKind};
+use stopgo_kernel::{Config, GuardMode, Placement, Sigma, Sim, VehicleKind};
 
 const STEPS: u64 = 300;
 
@@ -39,21 +47,29 @@ impl Digest {
     }
 }
 
-fn golden_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/golden")
-        .join(name)
-}
+/// The committed golden files, compiled in.
+const GOLDEN: [(&str, &str); 2] = [
+    ("streams.txt", include_str!("golden/streams.txt")),
+    ("trajectories.txt", include_str!("golden/trajectories.txt")),
+];
 
-/// Compares `actual` with the committed file, or rewrites it when blessing.
+/// Compares `actual` with the committed file; when blessing, rewrites the
+/// file and fails.
 fn check(name: &str, actual: &str) {
-    let path = golden_path(name);
     if std::env::var_os("STOPGO_BLESS").is_some() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/golden")
+            .join(name);
         std::fs::write(&path, actual).unwrap();
-        return;
+        panic!(
+            "STOPGO_BLESS is set: rewrote {}; review the diff, then run the test again without \
+             STOPGO_BLESS (a bless run never passes)",
+            path.display()
+        );
     }
-    let expected = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{}: {e}; regenerate with STOPGO_BLESS=1", path.display()));
+    let Some(&(_, expected)) = GOLDEN.iter().find(|(file, _)| *file == name) else {
+        panic!("{name} is not a golden file of this test");
+    };
     let mut mismatches = 0;
     for (line, (e, a)) in expected.lines().zip(actual.lines()).enumerate() {
         if e != a {
@@ -95,7 +111,7 @@ fn xoshiro_stream_and_normals() {
     check("streams.txt", &out);
 }
 
-fn trajectory_line(road: &str, kind: VehicleKind, guard: bool) -> String {
+fn trajectory_line(road: &str, kind: VehicleKind, guard: GuardMode) -> String {
     let mut config = match road {
         // A dense ring (12 m spacing, near jam) makes the guard and, with it
         // off, overlaps happen; the open road is the paper's platoon.
@@ -106,7 +122,7 @@ fn trajectory_line(road: &str, kind: VehicleKind, guard: bool) -> String {
     config.fleet.mpr = 0.2;
     config.fleet.placement = Placement::Random;
     config.params.guard = guard;
-    config.params.sigma = 0.5;
+    config.params.sigma = Sigma::constant(0.5);
     config.warmup_steps = 100;
     let mut sim = Sim::<32>::new(&config, 20231024, 3).unwrap();
     let mut digest = Digest::new();
@@ -120,17 +136,21 @@ fn trajectory_line(road: &str, kind: VehicleKind, guard: bool) -> String {
     let last = sim.vehicles() - 1;
     format!(
         "road={road} kind={} guard={} steps={STEPS} digest={:016x} x_last={} v_last={} \
-         std_last={} min_spacing={} guard_activations={} overlaps={} stopped={}",
+         std_last={} min_spacing={} guard_activations={} guard_fallbacks={} overlaps={} \
+         stopped={} wave_samples={} wave_speed={}",
         kind.name(),
-        if guard { "on" } else { "off" },
+        guard.name(),
         digest.0,
         hex(sim.positions()[last]),
         hex(sim.speeds()[last]),
         hex(m.speed_std(last)),
         hex(m.min_spacing()),
         m.guard_activations(),
+        m.guard_fallbacks(),
         m.overlaps(),
         m.stopped_vehicle_steps(),
+        m.wave_samples(),
+        m.wave_speed().map_or_else(|| "none".to_string(), hex),
     )
 }
 
@@ -139,7 +159,7 @@ fn trajectories_of_every_kind() {
     let mut out = String::new();
     for road in ["open", "ring"] {
         for kind in VehicleKind::ALL {
-            for guard in [true, false] {
+            for guard in GuardMode::ALL {
                 writeln!(out, "{}", trajectory_line(road, kind, guard)).unwrap();
             }
         }
