@@ -93,6 +93,12 @@ fn every_fmu_default_is_the_clis() {
             | Param::TimeGap
             | Param::Guard
             | Param::MinSpacing => assert_eq!(fmu_open.params(), &open.params, "{name}"),
+            // The table is unused while sigma_points = 0: the constant sigma,
+            // compared with the model parameters above.
+            Param::SigmaPoints | Param::SigmaSpeed(_) | Param::SigmaValue(_) => {
+                assert_eq!(start(Param::SigmaPoints), Value::Integer(0));
+                assert_eq!(fmu_open.params().sigma, open.params.sigma, "{name}");
+            }
             Param::SeedHi | Param::SeedLo => assert_eq!(fmu.parameters().seed(), open.seed),
             Param::RunIndex => assert_eq!(start(p), Value::Integer(run_index as i32)),
             Param::WarmupSteps | Param::MaxSteps => {

@@ -45,17 +45,30 @@ fn table_rows() -> Vec<(Vec<String>, Vec<String>)> {
 
 #[test]
 fn the_fmu_table_lists_every_fmu_parameter_and_input_once() {
-    let mut listed: BTreeMap<String, usize> = BTreeMap::new();
-    for (_, fmu) in table_rows() {
-        for name in fmu {
-            *listed.entry(name).or_default() += 1;
-        }
-    }
     let settable: Vec<&str> = variables()
         .iter()
         .filter(|v| matches!(v.causality, Causality::Parameter | Causality::Input))
         .map(|v| v.name.as_str())
         .collect();
+    let mut listed: BTreeMap<String, usize> = BTreeMap::new();
+    for (_, fmu) in table_rows() {
+        for name in fmu {
+            // `name[k]` stands for the whole array name[0], name[1], ...
+            match name.strip_suffix("[k]") {
+                Some(array) => {
+                    let elements: Vec<&&str> = settable
+                        .iter()
+                        .filter(|v| v.strip_prefix(array).is_some_and(|r| r.starts_with('[')))
+                        .collect();
+                    assert!(!elements.is_empty(), "`{name}` names no FMU array");
+                    for element in elements {
+                        *listed.entry((*element).to_owned()).or_default() += 1;
+                    }
+                }
+                None => *listed.entry(name).or_default() += 1,
+            }
+        }
+    }
     for name in &settable {
         match listed.get(*name) {
             None => panic!("FMU variable `{name}` is not in the README's FMU table"),

@@ -224,9 +224,14 @@ pub fn documentation_html() -> String {
          <code>initial_spacing</code> is (set it to V(initial_spacing) for an equilibrium start \
          with another spacing, as <code>stopgo run</code> does by default).</li>\
          <li>Choice parameters (<code>road</code>, <code>kind</code>, <code>placement</code>, \
-         <code>group_aggregation</code>) are Integer codes with <code>min</code>, \
+         <code>group_aggregation</code>, <code>guard</code>) are Integer codes with <code>min</code>, \
          <code>max</code> and the codes listed in their description, so that importers that \
-         ignore Enumerations (libcosim, Ecos) can set them.</li>\
+         ignore Enumerations (libcosim, Ecos) can set them. <code>guard</code> also takes \
+         the old Boolean through <code>fmi2SetBoolean</code>: true is exact, false is off.</li>\
+         <li>Noise: <code>sigma</code> is the constant intensity while \
+         <code>sigma_points = 0</code>; with <code>sigma_points = n</code> (at most 16) the \
+         pairs <code>sigma_speed[k]</code>, <code>sigma_value[k]</code>, k &lt; n, are the \
+         sigma(v) table.</li>\
          <li>Parameters are checked at <code>fmi2ExitInitializationMode</code>; an invalid value \
          gives fmi2Error and a log line naming the variable, the value and what is allowed.</li>\
          <li>FMU states can be got, set, serialized and deserialized (versioned byte format).</li>\

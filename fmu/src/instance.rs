@@ -38,7 +38,8 @@ use crate::variables::{
     Value, Variable, VehicleQuantity, decode_choice,
 };
 use stopgo_kernel::{
-    Config, Field, Fleet, Params, Placement, Road, Sim, VehicleKind, check_leader_speed,
+    Config, Field, Fleet, GuardMode, MAX_SIGMA_POINTS, Params, Placement, Road, Sigma, Sim,
+    VehicleKind, check_leader_speed,
 };
 
 /// The kernel instance of the FMU.
@@ -231,13 +232,6 @@ impl Parameters {
         }
     }
 
-    fn boolean(&self, p: Param) -> bool {
-        match self.get(p) {
-            Value::Boolean(v) => *v,
-            other => unreachable!("{p:?} holds {other:?}"),
-        }
-    }
-
     fn string(&self, p: Param) -> &str {
         match self.get(p) {
             Value::String(v) => v,
@@ -269,6 +263,32 @@ impl Parameters {
         let hi = u64::from(self.integer(Param::SeedHi) as u32);
         let lo = u64::from(self.integer(Param::SeedLo) as u32);
         (hi << 32) | lo
+    }
+
+    /// The noise intensity: the constant `sigma`, or the first
+    /// `sigma_points` pairs of the table (validated by the kernel).
+    fn sigma(&self) -> Result<Sigma, FmuError> {
+        let points = self.integer(Param::SigmaPoints);
+        let n = usize::try_from(points)
+            .ok()
+            .filter(|&n| n <= MAX_SIGMA_POINTS)
+            .ok_or_else(|| FmuError::InvalidParameter {
+                name: variables::parameter(Param::SigmaPoints).name.clone(),
+                value: points.to_string(),
+                allowed: format!("0 (the constant sigma) to {MAX_SIGMA_POINTS}"),
+            })?;
+        if n == 0 {
+            return Ok(Sigma::constant(self.real(Param::Sigma)));
+        }
+        let table: Vec<(f64, f64)> = (0..n as u8)
+            .map(|k| {
+                (
+                    self.real(Param::SigmaSpeed(k)),
+                    self.real(Param::SigmaValue(k)),
+                )
+            })
+            .collect();
+        Ok(Sigma::table(&table)?)
     }
 
     /// The most kernel steps one fmi2DoStep may take (`max_kernel_steps`).
@@ -372,8 +392,8 @@ impl Parameters {
                 free_flow_speed: self.real(Param::FreeFlowSpeed),
                 jam_spacing: self.real(Param::JamSpacing),
                 time_gap,
-                sigma: stopgo_kernel::Sigma::constant(self.real(Param::Sigma)),
-                guard: stopgo_kernel::GuardMode::from_bool(self.boolean(Param::Guard)),
+                sigma: self.sigma()?,
+                guard: self.choice(Param::Guard, variables::GUARD_CODES),
                 min_spacing: self.real(Param::MinSpacing),
                 anticipation_depth,
                 group_aggregation: self
@@ -583,6 +603,12 @@ impl Instance {
         }
     }
 
+    /// `fmi2GetBoolean` on `guard` (the old Boolean): whether a guard is on.
+    fn guard_as_boolean(&self, vr: u32, access: AccessType) -> Option<bool> {
+        (access == AccessType::Boolean && vr == Param::Guard.index() as u32)
+            .then(|| self.parameters.choice(Param::Guard, variables::GUARD_CODES) != GuardMode::Off)
+    }
+
     fn lookup(vr: u32, access: AccessType) -> Result<&'static Variable, FmuError> {
         let var =
             variables::by_value_reference(vr).ok_or(FmuError::UnknownValueReference { vr })?;
@@ -599,6 +625,9 @@ impl Instance {
 
     /// Reads the variable with value reference `vr` through the `access` functions.
     pub fn get(&mut self, vr: u32, access: AccessType) -> Result<Value, FmuError> {
+        if let Some(on) = self.guard_as_boolean(vr, access) {
+            return Ok(Value::Boolean(on));
+        }
         let var = Self::lookup(vr, access)?;
         match var.binding {
             Binding::Parameter(p) => Ok(self.parameters.get(p).clone()),
@@ -613,6 +642,13 @@ impl Instance {
     /// Writes the variable with value reference `vr` (the access type of
     /// `value` selects the set function).
     pub fn set(&mut self, vr: u32, value: Value) -> Result<(), FmuError> {
+        let value = match value {
+            // The old Boolean guard: true is exact, false is off.
+            Value::Boolean(on) if vr == Param::Guard.index() as u32 => {
+                Value::Integer(i32::from(GuardMode::from_bool(on).code()))
+            }
+            other => other,
+        };
         let var = Self::lookup(vr, value.access())?;
         let not_settable = |reason| FmuError::NotSettable {
             name: var.name.clone(),
@@ -753,6 +789,9 @@ fn read_output(sim: &FmuSim, output: Output) -> Value {
         Output::GuardActivations => Value::Integer(saturating_i32(m.guard_activations())),
         Output::Overlaps => Value::Integer(saturating_i32(m.overlaps())),
         Output::Steps => Value::Integer(saturating_i32(sim.steps())),
+        Output::GuardFallbacks => Value::Integer(saturating_i32(m.guard_fallbacks())),
+        Output::WaveSpeed => Value::Real(m.wave_speed().unwrap_or(f64::NAN)),
+        Output::WaveSamples => Value::Integer(saturating_i32(m.wave_samples())),
     }
 }
 
@@ -819,7 +858,10 @@ mod tests {
                 AccessType::Boolean,
                 AccessType::String,
             ] {
-                if other != var.value_type.access() {
+                // guard also answers fmi2GetBoolean (the old Boolean).
+                let old_guard =
+                    var.binding == Binding::Parameter(Param::Guard) && other == AccessType::Boolean;
+                if other != var.value_type.access() && !old_guard {
                     assert!(matches!(
                         inst.get(var.value_reference, other),
                         Err(FmuError::WrongType { .. })
@@ -827,6 +869,159 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn guard_is_a_code_and_the_old_boolean_still_works() {
+        let guard = Param::Guard.index() as u32;
+        let mut inst = Instance::new();
+        assert_eq!(
+            inst.get(guard, AccessType::Integer).unwrap(),
+            Value::Integer(i32::from(GuardMode::Exact.code()))
+        );
+        inst.set(guard, Value::Boolean(false)).unwrap();
+        assert_eq!(
+            inst.get(guard, AccessType::Integer).unwrap(),
+            Value::Integer(i32::from(GuardMode::Off.code()))
+        );
+        assert_eq!(
+            inst.get(guard, AccessType::Boolean).unwrap(),
+            Value::Boolean(false)
+        );
+        inst.set(guard, Value::Boolean(true)).unwrap();
+        assert_eq!(
+            inst.get(guard, AccessType::Boolean).unwrap(),
+            Value::Boolean(true)
+        );
+        for mode in GuardMode::ALL {
+            inst.set(guard, Value::Integer(i32::from(mode.code())))
+                .unwrap();
+            inst.enter_initialization_mode().unwrap();
+            assert_eq!(inst.current_sim().unwrap().params().guard, mode);
+            inst.phase = Phase::Instantiated;
+        }
+        let e = inst.set(guard, Value::Integer(3)).unwrap_err();
+        assert!(
+            e.to_string().starts_with(
+                "guard = 3 is invalid: allowed is 0 = exact, 1 = conservative, 2 = off"
+            ),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_sigma_table_is_a_point_count_and_pairs() {
+        let speed = |k: u8| Param::SigmaSpeed(k);
+        let value = |k: u8| Param::SigmaValue(k);
+        // One point: bit-identical to the constant sigma of the same value.
+        let mut one = initialized(&[
+            (Param::Road, Value::Integer(1)),
+            (Param::SigmaPoints, Value::Integer(1)),
+            (value(0), Value::Real(0.4)),
+        ]);
+        let mut constant = initialized(&[
+            (Param::Road, Value::Integer(1)),
+            (Param::Sigma, Value::Real(0.4)),
+        ]);
+        one.do_step(0.0, 30.0).unwrap();
+        constant.do_step(0.0, 30.0).unwrap();
+        assert_eq!(
+            one.sim().unwrap().speeds(),
+            constant.sim().unwrap().speeds()
+        );
+        // Three points: the kernel's table of those pairs, the rest unused.
+        let inst = initialized(&[
+            (Param::SigmaPoints, Value::Integer(3)),
+            (speed(0), Value::Real(0.0)),
+            (value(0), Value::Real(0.1)),
+            (speed(1), Value::Real(10.0)),
+            (value(1), Value::Real(0.25)),
+            (speed(2), Value::Real(25.0)),
+            (value(2), Value::Real(0.4)),
+            (speed(3), Value::Real(-7.0)),
+        ]);
+        assert_eq!(
+            inst.sim().unwrap().params().sigma,
+            Sigma::table(&[(0.0, 0.1), (10.0, 0.25), (25.0, 0.4)]).unwrap()
+        );
+        // The default pairs make a valid table of any length.
+        let all = initialized(&[(Param::SigmaPoints, Value::Integer(MAX_SIGMA_POINTS as i32))]);
+        assert_eq!(
+            all.sim().unwrap().params().sigma.points().len(),
+            MAX_SIGMA_POINTS
+        );
+        for (params, text) in [
+            (
+                vec![(Param::SigmaPoints, Value::Integer(17))],
+                "sigma_points = 17 is invalid: allowed is 0 (the constant sigma) to 16",
+            ),
+            (
+                vec![(Param::SigmaPoints, Value::Integer(-1))],
+                "sigma_points = -1 is invalid",
+            ),
+            (
+                vec![
+                    (Param::SigmaPoints, Value::Integer(2)),
+                    (speed(1), Value::Real(0.0)),
+                ],
+                "sigma",
+            ),
+            (
+                vec![
+                    (Param::SigmaPoints, Value::Integer(2)),
+                    (value(1), Value::Real(f64::NAN)),
+                ],
+                "sigma",
+            ),
+        ] {
+            let mut inst = Instance::new();
+            for (p, v) in params {
+                inst.set(p.index() as u32, v).unwrap();
+            }
+            inst.enter_initialization_mode().unwrap();
+            let e = inst.exit_initialization_mode().unwrap_err();
+            assert!(e.to_string().starts_with(text), "{e}");
+        }
+    }
+
+    #[test]
+    fn fallbacks_and_wave_speed_are_the_kernels() {
+        let mut inst = initialized(&[
+            (Param::Road, Value::Integer(1)),
+            (Param::Vehicles, Value::Integer(100)),
+            (Param::RingLength, Value::Real(2500.0)),
+            (Param::Sigma, Value::Real(1.0)),
+        ]);
+        let output = |name: &str| {
+            variables::variables()
+                .iter()
+                .find(|v| v.name == name)
+                .unwrap()
+                .value_reference
+        };
+        let wave = inst.get(output("wave_speed"), AccessType::Real).unwrap();
+        assert!(
+            matches!(wave, Value::Real(v) if v.is_nan()),
+            "no wave at the start"
+        );
+        inst.do_step(0.0, 1800.0).unwrap();
+        let m = inst.sim().unwrap().metrics().clone();
+        let v = m.wave_speed().expect("a noisy HV ring goes stop-and-go");
+        assert_eq!(
+            inst.get(output("wave_speed"), AccessType::Real).unwrap(),
+            Value::Real(v)
+        );
+        assert!(v < 0.0, "waves travel upstream: {v}");
+        assert_eq!(
+            inst.get(output("wave_samples"), AccessType::Integer)
+                .unwrap(),
+            Value::Integer(m.wave_samples() as i32)
+        );
+        assert_eq!(
+            inst.get(output("guard_fallbacks"), AccessType::Integer)
+                .unwrap(),
+            Value::Integer(m.guard_fallbacks() as i32)
+        );
     }
 
     #[test]

@@ -16,7 +16,10 @@
 //! `1000 * (quantity + 1) + vehicle`.
 
 use std::sync::LazyLock;
-use stopgo_kernel::{Config, Field, Fleet, GroupAggregation, Params, Placement, Road, VehicleKind};
+use stopgo_kernel::{
+    Config, Field, Fleet, GroupAggregation, GuardMode, MAX_SIGMA_POINTS, Params, Placement, Road,
+    VehicleKind,
+};
 
 /// Vehicles the FMU can simulate (followers on the open road, all vehicles on
 /// the ring); the kernel instance is `Sim<CAPACITY>`.
@@ -42,6 +45,12 @@ pub trait Coded: Copy + PartialEq + std::fmt::Debug + 'static {
 impl Coded for VehicleKind {
     fn code(self) -> i32 {
         i32::from(self as u8)
+    }
+}
+
+impl Coded for GuardMode {
+    fn code(self) -> i32 {
+        i32::from(GuardMode::code(self))
     }
 }
 
@@ -170,6 +179,26 @@ pub const GROUP_AGGREGATION_CODES: &[CodeItem<GroupAggregation>] = &[
         "min",
         GroupAggregation::Min,
         "minimum spacing of the group (cautious variant)",
+    ),
+];
+
+/// The collision guard's modes (docs/model.md §2.1).
+pub const GUARD_CODES: &[CodeItem<GuardMode>] = &[
+    (
+        "exact",
+        GuardMode::Exact,
+        "the least intervention that keeps every spacing at least min_spacing, from the \
+         leader's final new speed",
+    ),
+    (
+        "conservative",
+        GuardMode::Conservative,
+        "no vehicle passes the point min_spacing behind where its leader was",
+    ),
+    (
+        "off",
+        GuardMode::Off,
+        "the literal formulas; overlaps are counted",
     ),
 ];
 
@@ -399,37 +428,73 @@ pub enum Param {
     WarmupSteps,
     /// Most kernel steps one fmi2DoStep may take.
     MaxSteps,
+    /// Points of the sigma(v) table in use (0: the constant `sigma`).
+    SigmaPoints,
+    /// Speed of point `k` of the sigma(v) table.
+    SigmaSpeed(u8),
+    /// Noise intensity of point `k` of the sigma(v) table.
+    SigmaValue(u8),
 }
 
+/// The parameters that are not part of the sigma(v) table, in table order.
+const SCALAR_PARAMS: [Param; 22] = [
+    Param::Road,
+    Param::Vehicles,
+    Param::RingLength,
+    Param::InitialSpacing,
+    Param::Kind,
+    Param::Mpr,
+    Param::Placement,
+    Param::Positions,
+    Param::AnticipationDepth,
+    Param::GroupAggregation,
+    Param::Sigma,
+    Param::FreeFlowSpeed,
+    Param::JamSpacing,
+    Param::TimeGap,
+    Param::Guard,
+    Param::MinSpacing,
+    Param::SeedHi,
+    Param::SeedLo,
+    Param::RunIndex,
+    Param::WarmupSteps,
+    Param::MaxSteps,
+    Param::SigmaPoints,
+];
+
+/// Number of parameters: the scalar ones, then a speed and a sigma for
+/// each of the kernel's `MAX_SIGMA_POINTS` table points.
+pub const PARAM_COUNT: usize = SCALAR_PARAMS.len() + 2 * MAX_SIGMA_POINTS;
+
 impl Param {
-    /// Every parameter, in table order; `Param::ALL[p.index()] == p`.
-    pub const ALL: [Self; 21] = [
-        Self::Road,
-        Self::Vehicles,
-        Self::RingLength,
-        Self::InitialSpacing,
-        Self::Kind,
-        Self::Mpr,
-        Self::Placement,
-        Self::Positions,
-        Self::AnticipationDepth,
-        Self::GroupAggregation,
-        Self::Sigma,
-        Self::FreeFlowSpeed,
-        Self::JamSpacing,
-        Self::TimeGap,
-        Self::Guard,
-        Self::MinSpacing,
-        Self::SeedHi,
-        Self::SeedLo,
-        Self::RunIndex,
-        Self::WarmupSteps,
-        Self::MaxSteps,
-    ];
+    /// Every parameter, in table order (its value reference is its
+    /// position); `Param::ALL[p.index()] == p`.
+    pub const ALL: [Self; PARAM_COUNT] = {
+        let mut all = [Self::Road; PARAM_COUNT];
+        let mut i = 0;
+        while i < SCALAR_PARAMS.len() {
+            all[i] = SCALAR_PARAMS[i];
+            i += 1;
+        }
+        let mut k = 0;
+        while k < MAX_SIGMA_POINTS {
+            all[SCALAR_PARAMS.len() + 2 * k] = Self::SigmaSpeed(k as u8);
+            all[SCALAR_PARAMS.len() + 2 * k + 1] = Self::SigmaValue(k as u8);
+            k += 1;
+        }
+        all
+    };
 
     /// Position of the parameter in [`Param::ALL`] (and its value reference).
-    pub const fn index(self) -> usize {
-        self as usize
+    pub fn index(self) -> usize {
+        match self {
+            Self::SigmaSpeed(k) => SCALAR_PARAMS.len() + 2 * usize::from(k),
+            Self::SigmaValue(k) => SCALAR_PARAMS.len() + 2 * usize::from(k) + 1,
+            scalar => match SCALAR_PARAMS.iter().position(|&p| p == scalar) {
+                Some(i) => i,
+                None => unreachable!("every other parameter is scalar"),
+            },
+        }
     }
 }
 
@@ -452,6 +517,12 @@ pub enum Output {
     Overlaps,
     /// Steps of tau taken since initialization.
     Steps,
+    /// Fallbacks of the exact guard so far.
+    GuardFallbacks,
+    /// Wave speed estimate so far.
+    WaveSpeed,
+    /// Front pairs behind the wave speed estimate.
+    WaveSamples,
 }
 
 /// The per-vehicle arrays.
@@ -609,6 +680,20 @@ pub const DEFAULT_SEED: u64 = 1;
 /// take (10^7 steps of a 400-vehicle road are a few seconds of work).
 pub const DEFAULT_MAX_KERNEL_STEPS: i32 = 10_000_000;
 
+/// The kernel's default noise intensity (a constant), m/s.
+pub fn default_sigma() -> f64 {
+    match Params::default().sigma.constant_value() {
+        Some(v) => v,
+        None => unreachable!("the kernel's default sigma is a constant"),
+    }
+}
+
+/// Start value of `sigma_speed[k]`: `2 k` m/s, strictly increasing, so that
+/// any number of points is a valid table before it is set.
+pub fn default_sigma_speed(k: usize) -> f64 {
+    2.0 * k as f64
+}
+
 /// The road the kernel defaults to, as a choice.
 fn default_road() -> (RoadChoice, f64) {
     match Road::default() {
@@ -735,9 +820,10 @@ fn build_table() -> Vec<Variable> {
             P::Sigma,
             Field::Sigma.name(),
             real,
-            Value::Real(d.sigma.points()[0].1),
+            Value::Real(default_sigma()),
             Some("m/s"),
-            "perception noise intensity sigma of the noisy kinds",
+            "perception noise intensity sigma of the noisy kinds, constant (used when \
+             sigma_points = 0)",
         ),
         parameter_variable(
             P::FreeFlowSpeed,
@@ -768,15 +854,14 @@ fn build_table() -> Vec<Variable> {
                 crate::instance::MIN_TIME_GAP
             ),
         ),
-        parameter_variable(
+        choice_variable(
             P::Guard,
             "guard",
-            T::Boolean,
-            Value::Boolean(d.guard != stopgo_kernel::GuardMode::Off),
-            None,
-            "collision guard on (exact: each speed capped so that the vehicle ends at least \
-             min_spacing behind where its leader ends, each cap counted) or off (literal \
-             formulas, overlaps counted)",
+            GUARD_CODES,
+            d.guard,
+            "collision guard mode; each speed it lowers is counted (guard_activations), and \
+             exact's fallbacks too (guard_fallbacks); the old Boolean is accepted through \
+             fmi2SetBoolean/fmi2GetBoolean on this variable: true = exact, false = off",
         ),
         parameter_variable(
             P::MinSpacing,
@@ -828,7 +913,43 @@ fn build_table() -> Vec<Variable> {
             "most kernel steps one fmi2DoStep may take, >= 1: a longer communication step \
              returns fmi2Error and changes nothing (bounds the work of one call)",
         ),
+        parameter_variable(
+            P::SigmaPoints,
+            "sigma_points",
+            int,
+            Value::Integer(0),
+            None,
+            &format!(
+                "points of the speed-dependent noise table sigma(v) in use, 0 to \
+                 {MAX_SIGMA_POINTS}: 0 uses the constant sigma; n >= 1 uses the pairs \
+                 (sigma_speed[k], sigma_value[k]) for k < n, speeds strictly increasing, \
+                 interpolated linearly at the vehicle's speed and held beyond the ends \
+                 (docs/model.md §2.2)"
+            ),
+        ),
     ];
+    for k in 0..MAX_SIGMA_POINTS {
+        let point = k as u8;
+        table.push(parameter_variable(
+            P::SigmaSpeed(point),
+            &format!("sigma_speed[{k}]"),
+            real,
+            Value::Real(default_sigma_speed(k)),
+            Some("m/s"),
+            &format!("speed of point {k} of the sigma(v) table (used when sigma_points > {k})"),
+        ));
+        table.push(parameter_variable(
+            P::SigmaValue(point),
+            &format!("sigma_value[{k}]"),
+            real,
+            Value::Real(default_sigma()),
+            Some("m/s"),
+            &format!(
+                "noise intensity of point {k} of the sigma(v) table (used when sigma_points > \
+                 {k})"
+            ),
+        ));
+    }
     debug_assert!(
         table
             .iter()
@@ -858,7 +979,7 @@ fn build_table() -> Vec<Variable> {
         binding: Binding::LeaderSpeed,
     });
 
-    let outputs: [(Output, &str, ValueType, Option<&'static str>, &str); 8] = [
+    let outputs: [(Output, &str, ValueType, Option<&'static str>, &str); 11] = [
         (
             Output::MeanSpeed,
             "mean_speed",
@@ -915,7 +1036,32 @@ fn build_table() -> Vec<Variable> {
             "steps",
             int,
             None,
-            "steps of tau taken since initialization: time = start + steps * tau",
+            "kernel steps taken since initialization: the last instant reached is startTime + \
+             steps * time_gap",
+        ),
+        (
+            Output::GuardFallbacks,
+            "guard_fallbacks",
+            int,
+            None,
+            "steps so far in which the exact guard found no anchor on the ring and applied \
+             the conservative cap to every vehicle (saturates at 2^31-1)",
+        ),
+        (
+            Output::WaveSpeed,
+            "wave_speed",
+            real,
+            Some("m/s"),
+            "speed of the stop-and-go waves relative to the road so far, negative upstream \
+             (docs/model.md §7.1; Newell predicts -jam_spacing/time_gap); NaN while the run \
+             has no wave to measure",
+        ),
+        (
+            Output::WaveSamples,
+            "wave_samples",
+            int,
+            None,
+            "matched wave-front pairs wave_speed averages (saturates at 2^31-1)",
         ),
     ];
     for (i, (output, name, value_type, unit, description)) in outputs.into_iter().enumerate() {

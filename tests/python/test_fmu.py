@@ -78,12 +78,14 @@ def test_model_description_declares_the_interface(model_description):
     # Sampled at the kernel's instants, never interpolated: importers hold it.
     assert by_name["leader_speed"].variability == "discrete"
     # Choice parameters are Integer codes (libcosim and Ecos ignore Enumerations).
-    for p, hi in [("road", 1), ("kind", 6), ("placement", 3), ("group_aggregation", 1)]:
+    for p, hi in [("road", 1), ("kind", 6), ("placement", 3), ("group_aggregation", 1),
+                  ("guard", 2)]:
         v = by_name[p]
         assert v.type == "Integer" and int(v.min) == 0 and int(v.max) == hi, p
         assert "codes: 0 = " in v.description, p
     for o in ["mean_speed", "speed_spread", "smallest_spacing", "stopped_fraction",
               "stopped_now", "guard_activations", "overlaps", "steps",
+              "guard_fallbacks", "wave_speed", "wave_samples",
               "speed[400]", "position[0]", "spacing[400]", "speed_std[7]"]:
         assert by_name[o].causality == "output", o
     assert [c.name for c in md.logCategories] == [
