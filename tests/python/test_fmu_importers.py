@@ -25,11 +25,14 @@ STEPS = 80
 HV, MAV, PCV = 0, 2, 3
 
 ROADS = {
-    # A ring of MAVs, evenly placed.
-    "ring_mav_even": dict(road=1, vehicles=60, ring_length=1500.0, kind=MAV, mpr=0.1,
-                          placement=1, seed_lo=5, run_index=2),
-    # An open road of partially connected vehicles, evenly placed.
-    "open_pcv_even": dict(road=0, vehicles=30, kind=PCV, mpr=0.2, placement=1, seed_lo=9),
+    # A ring of MAVs, evenly placed, with a two-point sigma(v) table.
+    "ring_mav_even": {"road": 1, "vehicles": 60, "ring_length": 1500.0, "kind": MAV, "mpr": 0.1,
+                      "placement": 1, "seed_lo": 5, "run_index": 2, "sigma_points": 2,
+                      "sigma_speed[1]": 20.0, "sigma_value[1]": 0.6},
+    # An open road of partially connected vehicles, evenly placed, under the
+    # conservative guard (code 1).
+    "open_pcv_even": {"road": 0, "vehicles": 30, "kind": PCV, "mpr": 0.2, "placement": 1,
+                      "seed_lo": 9, "guard": 1},
 }
 
 
@@ -105,6 +108,16 @@ def run_ecos(fmu_path, params):
 def even_slots(n, k):
     """docs/model.md §6, even placement: the j-th of k at floor((2j + 1) n / (2k))."""
     return {(2 * j + 1) * n // (2 * k) for j in range(k)}
+
+
+@pytest.mark.parametrize("road", sorted(ROADS))
+def test_the_guard_and_sigma_codes_matter(road, slave):
+    """The comparisons below would be weak if the guard code or the sigma
+    table changed nothing: without them the runs differ."""
+    params = ROADS[road]
+    plain = {k: v for k, v in params.items() if not k.startswith(("sigma", "guard"))}
+    assert plain != params
+    assert not np.array_equal(bits(run_fmpy(slave, params)[0]), bits(run_fmpy(slave, plain)[0]))
 
 
 @pytest.mark.parametrize("road", sorted(ROADS))
