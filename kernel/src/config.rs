@@ -172,9 +172,9 @@ impl Sigma {
     pub fn at(&self, speed: f64) -> f64 {
         let points = self.points();
         let (first, last) = (points[0], points[points.len() - 1]);
-        // `!(speed > first)` also takes a NaN speed (only a corrupt state,
-        // refused by decode's checks, can hold one) to the first point.
-        if !(speed > first.0) {
+        // A NaN speed (only a corrupt state, which decode's checks refuse,
+        // can hold one) takes the first point rather than a table index.
+        if speed.is_nan() || speed <= first.0 {
             return first.1;
         }
         if speed >= last.0 {
