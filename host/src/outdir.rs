@@ -48,6 +48,11 @@ pub struct FolderOf {
 /// `metadata.json` (new, or a batch that never finished) passes: an
 /// unfinished batch's checkpoint is checked by the batch itself.
 pub fn check_folder(dir: &Path, now: &FolderOf, force: bool) -> Result<()> {
+    check_folder_or(dir, now, force, "another --out, or --force to replace them")
+}
+
+/// [`check_folder`] with what the refusal says is allowed instead.
+pub fn check_folder_or(dir: &Path, now: &FolderOf, force: bool, allowed: &str) -> Result<()> {
     let Ok(text) = std::fs::read_to_string(dir.join("metadata.json")) else {
         return Ok(());
     };
@@ -72,7 +77,7 @@ pub fn check_folder(dir: &Path, now: &FolderOf, force: bool) -> Result<()> {
         )
     };
     Err(InputError::new(format!(
-        "--out = {} holds {what}: allowed is another --out, or --force to replace them",
+        "--out = {} holds {what}: allowed is {allowed}",
         dir.display()
     ))
     .into())

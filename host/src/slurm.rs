@@ -14,8 +14,10 @@
 //! resubmit command in its log.
 
 use crate::batch::{batch_identity, units};
-use crate::cli::{ScenarioArgs, load_plan};
+use crate::checkpoint::Shard;
+use crate::cli::{ScenarioArgs, folder_of, load_plan};
 use crate::error::InputError;
+use crate::outdir::check_folder_or;
 use crate::output::{prepare_out_dir, write_atomic};
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -234,6 +236,18 @@ pub fn cmd_slurm(args: &SlurmArgs) -> Result<()> {
         }
     }
     let layout = Layout::new(&args.out)?;
+    // Refused now rather than by the merge job after the tasks' work: a
+    // folder (or a shard folder in it) of another batch.
+    let allowed = "another --out (or removing them)";
+    check_folder_or(&layout.out, &folder_of(&plan, "mc")?, false, allowed)?;
+    for i in 0..args.shards {
+        let shard = Shard {
+            index: i,
+            count: args.shards,
+        };
+        let now = folder_of(&plan, &format!("mc --shard {shard}"))?;
+        check_folder_or(&layout.shards.join(i.to_string()), &now, false, allowed)?;
+    }
     prepare_out_dir(&layout.out)?;
     prepare_out_dir(&layout.slurm)?;
     prepare_out_dir(&layout.shards)?;

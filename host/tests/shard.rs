@@ -551,4 +551,14 @@ fn slurm_writes_an_array_script_and_a_dependent_merge() {
         ],
         &["--partition"],
     );
+    // Another batch into the same folder is refused before any task runs.
+    refused(
+        dir.path(),
+        &["slurm", f, "--shards", "4", "--seed", "8", "--out", s(&out)],
+        &[
+            "another scenario",
+            "seed = 41 there, 8 now",
+            "another --out",
+        ],
+    );
 }
