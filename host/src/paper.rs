@@ -46,6 +46,13 @@ pub struct SummaryRow {
     pub estimate: Estimate,
     /// `100 (1 - mean / mean_all_HV)`, when the experiment has a baseline.
     pub reduction_pct: Option<f64>,
+    /// Whether the wave speed was measured for this experiment (set by
+    /// [`set_wave_speeds`]); the table then has a wave-speed column.
+    pub wave_measured: bool,
+    /// The wave speed (m/s, negative upstream) over the runs that have a
+    /// wave to measure (docs/model.md §7.1), with how many runs those are
+    /// in `n`; `None` when no run had a wave.
+    pub wave_speed: Option<Estimate>,
 }
 
 fn placement_name(plan: &Plan) -> &'static str {
@@ -78,8 +85,46 @@ pub fn summary_rows(experiment: u32, plan: &Plan, headlines: &[Estimate]) -> Vec
             metric: crate::output::headline_name(plan),
             estimate: *e,
             reduction_pct: baseline.map(|b| 100.0 * (1.0 - e.mean / b)),
+            wave_measured: false,
+            wave_speed: None,
         })
         .collect()
+}
+
+/// Fills the wave-speed estimates of one experiment's `rows` (one per arm,
+/// in order) from the runs' wave speeds, m/s (`None`: the run had no wave
+/// to measure): the mean and Student-t 95 % CI over the runs with a wave.
+pub fn set_wave_speeds(rows: &mut [SummaryRow], per_arm: &[Vec<Option<f64>>]) {
+    for (row, runs) in rows.iter_mut().zip(per_arm) {
+        row.wave_measured = true;
+        let measured: Vec<f64> = runs.iter().flatten().copied().collect();
+        row.wave_speed = (!measured.is_empty()).then(|| {
+            let n = measured.len();
+            estimate(&measured, t_quantile_975(n.saturating_sub(1)))
+        });
+    }
+}
+
+/// Newell's wave speed in congestion for the default parameters,
+/// `-s_j / tau` = -7.5 m / 1.5 s, in km/h.
+pub const NEWELL_WAVE_KMH: f64 = -18.0;
+/// The wave speed Sugiyama et al. (2008) observed on a real ring (22 cars on
+/// 230 m), about -20 km/h.
+pub const SUGIYAMA_WAVE_KMH: f64 = -20.0;
+
+/// A wave-speed estimate for the summary table, in km/h.
+fn wave_cell(wave: Option<&Estimate>, runs: usize) -> String {
+    match wave {
+        None => "no wave".into(),
+        Some(e) if e.ci_low.is_nan() => format!("{:.1} ({} of {runs} runs)", 3.6 * e.mean, e.n),
+        Some(e) => format!(
+            "{:.1} ({:.1} to {:.1}; {} of {runs} runs)",
+            3.6 * e.mean,
+            3.6 * e.ci_low,
+            3.6 * e.ci_high,
+            e.n
+        ),
+    }
 }
 
 /// `summary.csv`: one row per experiment, kind and MPR.
@@ -116,8 +161,12 @@ pub fn summary_csv(rows: &[SummaryRow]) -> Vec<u8> {
 pub fn summary_markdown(rows: &[SummaryRow], header: &str) -> String {
     let mut out = String::from(header);
     let mut last = 0;
+    let mut waves = false;
     for r in rows {
         if r.experiment != last {
+            waves = rows
+                .iter()
+                .any(|o| o.experiment == r.experiment && o.wave_measured);
             last = r.experiment;
             let what = if r.road == "ring" {
                 "cross-vehicle speed std at the end of the horizon (m/s)"
@@ -126,9 +175,25 @@ pub fn summary_markdown(rows: &[SummaryRow], header: &str) -> String {
             };
             let _ = write!(
                 out,
-                "\n## Experiment {} (`{}`): {what}\n\n| kind | MPR | intelligent | placement | runs | mean | 95 % CI | reduction vs all-HV |\n|---|---|---|---|---|---|---|---|\n",
+                "\n## Experiment {} (`{}`): {what}\n\n",
                 r.experiment, r.scenario
             );
+            if waves {
+                let _ = write!(
+                    out,
+                    "Wave speed: the speed of the stop-and-go waves relative to the road, \
+                     negative upstream (docs/model.md §7.1), mean and 95 % CI over the runs \
+                     that have a wave; Newell's model predicts -s_j/tau = {NEWELL_WAVE_KMH:.0} \
+                     km/h, Sugiyama et al. (2008) observed about {SUGIYAMA_WAVE_KMH:.0} km/h on \
+                     a real ring.\n\n\
+                     | kind | MPR | intelligent | placement | runs | mean | 95 % CI | reduction vs all-HV | wave speed (km/h) |\n\
+                     |---|---|---|---|---|---|---|---|---|\n"
+                );
+            } else {
+                out.push_str(
+                    "| kind | MPR | intelligent | placement | runs | mean | 95 % CI | reduction vs all-HV |\n|---|---|---|---|---|---|---|---|\n",
+                );
+            }
         }
         let e = &r.estimate;
         let ci = if e.ci_low.is_nan() {
@@ -140,9 +205,16 @@ pub fn summary_markdown(rows: &[SummaryRow], header: &str) -> String {
             .reduction_pct
             // `+ 0.0` turns a -0.0 into 0.0, so an exact tie never reads "-0.0 %".
             .map_or(String::new(), |p| format!("{:.1} %", round1(p) + 0.0));
+        let wave = if waves && r.wave_measured {
+            format!(" {} |", wave_cell(r.wave_speed.as_ref(), e.n))
+        } else if waves {
+            " not measured |".to_string()
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             out,
-            "| {} | {} % | {} | {} | {} | {:.4} | {ci} | {reduction} |",
+            "| {} | {} % | {} | {} | {} | {:.4} | {ci} | {reduction} |{wave}",
             r.kind,
             percent(r.mpr),
             r.intelligent,
@@ -300,4 +372,50 @@ fn single_runs(
         .iter()
         .map(|r| estimate(&[r[0].headline()], t_quantile_975(0)))
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    #[test]
+    fn ring_tables_carry_the_wave_speed_beside_the_anchors() {
+        let plan = Plan::new(
+            &Scenario::from_toml(
+                "name = \"r\"\nroad = \"ring\"\nring_length = 2500\nvehicles = 100\n\
+                 kinds = [\"HV\", \"MAV\"]\nmpr = 0.02\nhorizon = 15\nwarmup = 0\nruns = 3",
+                "test",
+            )
+            .unwrap(),
+        )
+        .unwrap();
+        let e = |mean| estimate(&[mean, mean + 0.1, mean - 0.1], t_quantile_975(2));
+        let mut rows = summary_rows(5, &plan, &[e(4.0), e(2.0)]);
+        let table = summary_markdown(&rows, "");
+        assert!(
+            !table.contains("wave speed"),
+            "no column before it is measured"
+        );
+        // HV: three runs with waves at -5.0, -5.2 and -4.8 m/s; MAV: one of three.
+        set_wave_speeds(
+            &mut rows,
+            &[
+                vec![Some(-5.0), Some(-5.2), Some(-4.8)],
+                vec![None, Some(-5.5), None],
+            ],
+        );
+        let table = summary_markdown(&rows, "");
+        assert!(
+            table.contains("-18 km/h") && table.contains("-20 km/h"),
+            "{table}"
+        );
+        assert!(
+            table.contains("| -18.0 (-19.8 to -16.2; 3 of 3 runs) |"),
+            "mean -5 m/s = -18 km/h, t(2) = 4.303 times 0.2/sqrt(3) m/s: {table}"
+        );
+        assert!(table.contains("| -19.8 (1 of 3 runs) |"), "{table}");
+        set_wave_speeds(&mut rows[1..], &[vec![None, None, None]]);
+        assert!(summary_markdown(&rows, "").contains("| no wave |"));
+    }
 }
