@@ -23,6 +23,8 @@ pub type HostSim = stopgo_kernel::Sim<CAPACITY>;
 pub const MAX_RUNS: u64 = 1_000_000;
 /// Most steps of one run (`horizon / time_gap`).
 pub const MAX_STEPS: u64 = 10_000_000;
+// Within the range of the kernel's guarantees (finite, meaningful states).
+const _: () = assert!(MAX_STEPS <= stopgo_kernel::MAX_STEPS);
 /// Largest memory, in bytes, that a batch's per-run curves may take.
 pub const MAX_BATCH_BYTES: u64 = 4 << 30;
 
@@ -340,8 +342,8 @@ fn validate(s: &Scenario) -> Result<Plan, InputError> {
         free_flow_speed: s.free_flow_speed.0,
         jam_spacing: s.jam_spacing.0,
         time_gap: s.time_gap.0,
-        sigma: s.sigma.0,
-        guard: s.guard,
+        sigma: stopgo_kernel::Sigma::constant(s.sigma.0),
+        guard: stopgo_kernel::GuardMode::from_bool(s.guard),
         min_spacing: s.min_spacing.0,
         anticipation_depth: s.anticipation_depth as usize,
         group_aggregation: match s.group_aggregation {

@@ -2,7 +2,7 @@
 
 extern crate std;
 
-use crate::config::{Config, GroupAggregation, Placement, Road, VehicleKind};
+use crate::config::{Config, GroupAggregation, GuardMode, Placement, Road, Sigma, VehicleKind};
 use crate::error::{ConfigError, Field, StateError};
 use crate::noise::{Stream, compute_ziggurat_tables, standard_normal, stream_rng};
 use crate::sim::Sim;
@@ -15,7 +15,7 @@ type S = Sim<64>;
 
 /// A noiseless configuration, so a step's speeds are exactly `V(s_d)`.
 fn quiet(mut config: Config<'_>) -> Config<'_> {
-    config.params.sigma = 0.0;
+    config.params.sigma = Sigma::constant(0.0);
     config
 }
 
@@ -55,7 +55,7 @@ fn hv_and_av_follow_their_own_spacing() {
 fn mav_averages_own_and_leaders_spacing() {
     let positions = [70.0, 50.0, 38.0];
     let mut config = quiet(Config::open_road(3));
-    config.params.guard = false;
+    config.params.guard = GuardMode::Off;
     config.fleet.kind = VehicleKind::Mav;
     let indices = [3];
     config.fleet.placement = Placement::Explicit(&indices);
@@ -86,7 +86,7 @@ fn mav_depth_three_and_depth_one() {
         let mut config = quiet(Config::open_road(4));
         config.fleet.kind = VehicleKind::Mav;
         config.params.anticipation_depth = depth;
-        config.params.guard = false;
+        config.params.guard = GuardMode::Off;
         let indices = [4];
         config.fleet.placement = Placement::Explicit(&indices);
         let mut sim = S::new(&config, 1, 0).unwrap();
@@ -136,7 +136,7 @@ fn partially_connected_vehicles_share_the_group_mean_or_minimum() {
             let mut config = quiet(Config::open_road(4));
             config.fleet.kind = kind;
             config.params.group_aggregation = aggregation;
-            config.params.guard = false;
+            config.params.guard = GuardMode::Off;
             let indices = [1, 4];
             config.fleet.placement = Placement::Explicit(&indices);
             let mut sim = S::new(&config, 1, 0).unwrap();
@@ -167,7 +167,7 @@ fn fully_connected_vehicles_use_the_road_mean_spacing() {
     // Open road: s_bar = (x[0] - x[N]) / N.
     let mut config = quiet(Config::open_road(3));
     config.fleet.kind = VehicleKind::Fcav;
-    config.params.guard = false;
+    config.params.guard = GuardMode::Off;
     let indices = [3];
     config.fleet.placement = Placement::Explicit(&indices);
     let mut sim = S::new(&config, 1, 0).unwrap();
@@ -178,7 +178,7 @@ fn fully_connected_vehicles_use_the_road_mean_spacing() {
     let mut config = quiet(Config::ring(300.0, 3));
     config.fleet.kind = VehicleKind::Fcv;
     config.fleet.mpr = 1.0;
-    config.params.guard = false;
+    config.params.guard = GuardMode::Off;
     let mut sim = S::new(&config, 1, 0).unwrap();
     place_at(&mut sim, 0.0, &[200.0, 150.0, 0.0]);
     sim.step();
@@ -204,8 +204,8 @@ fn speeds_are_clamped_to_zero_and_free_flow() {
 fn noise_clamped_at_both_bounds() {
     // A huge sigma pushes speeds through both bounds; they must stay inside.
     let mut config = Config::open_road(20);
-    config.params.sigma = 50.0;
-    config.params.guard = false;
+    config.params.sigma = Sigma::constant(50.0);
+    config.params.guard = GuardMode::Off;
     let mut sim = S::new(&config, 3, 0).unwrap();
     for _ in 0..50 {
         sim.step();
@@ -218,7 +218,9 @@ fn noise_clamped_at_both_bounds() {
 fn the_guard_caps_and_counts() {
     // An FCAV close behind its leader on a long, sparse road wants s_bar
     // (large), which would drive it through its leader.
+    // The conservative guard (the exact one is tested in guard_tests.rs).
     let mut config = quiet(Config::open_road(3));
+    config.params.guard = GuardMode::Conservative;
     config.fleet.kind = VehicleKind::Fcav;
     let indices = [2];
     config.fleet.placement = Placement::Explicit(&indices);
@@ -232,7 +234,7 @@ fn the_guard_caps_and_counts() {
     assert_eq!(sim.metrics().overlaps(), 0);
 
     // The literal formulas: no cap, and the overlap is detected and counted.
-    config.params.guard = false;
+    config.params.guard = GuardMode::Off;
     let mut sim = S::new(&config, 1, 0).unwrap();
     place_at(&mut sim, 210.0, &[200.0, 192.0, 0.0]);
     sim.step();
@@ -248,7 +250,7 @@ fn the_guard_never_lets_a_dense_mixed_ring_overlap() {
         let mut config = Config::ring(600.0, 50);
         config.fleet.kind = kind;
         config.fleet.mpr = 0.3;
-        config.params.sigma = 1.0;
+        config.params.sigma = Sigma::constant(1.0);
         let mut sim = S::new(&config, 9, 0).unwrap();
         sim.run(2000);
         assert_eq!(sim.metrics().overlaps(), 0, "{kind:?}");
@@ -316,15 +318,15 @@ fn validation_names_each_bad_field() {
         ({ let mut c = base; c.params.jam_spacing = -1.0; c }, Field::JamSpacing),
         ({ let mut c = base; c.params.time_gap = f64::INFINITY; c }, Field::TimeGap),
         ({ let mut c = base; c.params.time_gap = 0.0; c }, Field::TimeGap),
-        ({ let mut c = base; c.params.sigma = -0.1; c }, Field::Sigma),
-        ({ let mut c = base; c.params.sigma = f64::NAN; c }, Field::Sigma),
+        ({ let mut c = base; c.params.sigma = Sigma::constant(-0.1); c }, Field::Sigma),
+        ({ let mut c = base; c.params.sigma = Sigma::constant(f64::NAN); c }, Field::Sigma),
         ({ let mut c = base; c.params.min_spacing = 0.0; c }, Field::MinSpacing),
         ({ let mut c = base; c.params.free_flow_speed = 1001.0; c }, Field::FreeFlowSpeed),
         ({ let mut c = base; c.params.jam_spacing = 2e9; c }, Field::JamSpacing),
         ({ let mut c = base; c.params.time_gap = 1e308; c }, Field::TimeGap),
         ({ let mut c = base; c.params.time_gap = 2e12; c }, Field::TimeGap),
         ({ let mut c = base; c.params.time_gap = 1e-4; c }, Field::TimeGap),
-        ({ let mut c = base; c.params.sigma = 1e308; c }, Field::Sigma),
+        ({ let mut c = base; c.params.sigma = crate::Sigma::constant(1e308); c }, Field::Sigma),
         ({ let mut c = base; c.params.min_spacing = f64::INFINITY; c }, Field::MinSpacing),
         ({ let mut c = base; c.road = Road::Open { initial_spacing: 1e308 }; c }, Field::InitialSpacing),
         ({ let mut c = base; c.road = Road::Open { initial_spacing: 1.000001e8 }; c }, Field::InitialSpacing),
@@ -365,7 +367,7 @@ fn validation_names_each_bad_field() {
     c.road = Road::Open { initial_spacing: 1e8 };
     c.params.time_gap = crate::MAX_TIME_GAP;
     c.params.free_flow_speed = crate::MAX_SPEED;
-    c.params.sigma = crate::MAX_SPEED;
+    c.params.sigma = crate::Sigma::constant(crate::MAX_SPEED);
     assert!(S::new(&c, 1, 0).is_ok());
     c.params.time_gap = crate::MIN_TIME_GAP;
     assert!(S::new(&c, 1, 0).is_ok());
@@ -455,10 +457,15 @@ fn placements_put_the_right_count_where_asked() {
     assert_eq!(count(&a, VehicleKind::Av), 5);
     assert_eq!(count(&b, VehicleKind::Av), 5);
     assert_ne!(a.kinds(), b.kinds(), "runs redraw the placement");
-    // round(p N), half away from zero: 0.025 * 100 = 2.5 -> 3.
-    c.vehicles = 60;
-    c.fleet.mpr = 0.025;
-    assert_eq!(count(&S::new(&c, 1, 0).unwrap(), VehicleKind::Av), 2);
+    // round(p N), half away from zero, on exact half-way products (0.125 is
+    // a binary fraction, so p N is exactly 2.5 and 4.5): half away from zero
+    // gives 3 and 5, where round-half-to-even would give 2 and 4.
+    c.fleet.mpr = 0.125;
+    for (vehicles, expected) in [(20, 3), (36, 5)] {
+        c.vehicles = vehicles;
+        assert_eq!(c.fleet.mpr * vehicles as f64, expected as f64 - 0.5);
+        assert_eq!(count(&S::new(&c, 1, 0).unwrap(), VehicleKind::Av), expected);
+    }
 }
 
 #[test]
@@ -531,7 +538,7 @@ fn saved_states() -> Vec<S> {
     let mut open = Config::open_road(12);
     open.fleet.kind = VehicleKind::Mav;
     open.fleet.mpr = 0.25;
-    open.params.sigma = 2.0;
+    open.params.sigma = crate::Sigma::constant(2.0);
     open.warmup_steps = 30;
     let mut states = Vec::new();
     for (config, steps) in [(ring, 50), (open, 40), (open, 10)] {
@@ -679,7 +686,7 @@ fn the_frame_is_checked() {
 fn crafted_states_are_refused_naming_the_field() {
     type Craft = fn(&mut S);
     #[rustfmt::skip]
-    let cases: [(Craft, &str); 30] = [
+    let cases: [(Craft, &str); 34] = [
         (|s| s.steps = crate::MAX_STEPS + 1, "steps"),
         (|s| s.steps = u64::MAX, "steps"),
         (|s| s.metrics.vehicle_steps = u64::MAX - 3, "vehicle_steps"),
@@ -710,6 +717,10 @@ fn crafted_states_are_refused_naming_the_field() {
         (|s| s.params.free_flow_speed = -1.0, "free_flow_speed"),
         (|s| s.params.time_gap = 1e308, "time_gap"),
         (|s| s.warmup_steps = u64::MAX, "warmup_steps"),
+        (|s| s.metrics.guard_fallbacks = u64::MAX, "guard_fallbacks"),
+        (|s| s.metrics.wave_pairs = u64::MAX, "wave_pairs"),
+        (|s| s.metrics.wave_dt = f64::NAN, "wave_dx/wave_dt"),
+        (|s| s.metrics.front[2].time = f64::INFINITY, "front_time/front_position"),
     ];
     for sim in saved_states() {
         assert!(S::decode(&encoded(&sim)).is_ok());
@@ -738,13 +749,22 @@ fn crafted_codes_are_refused_naming_the_field() {
     let good = encoded(&saved_states()[1]);
     let len = good.len();
     // Offsets from the layout in the state module's docs.
-    let noise = 8 + 4 + 4 + 46 + 9 + 16 + 32;
-    let cases: [(usize, &[u8], &str); 6] = [
-        (48, &[2], "guard"),
-        (61, &[2], "group_aggregation"),
-        (62, &[2], "road"),
-        (len - 4 - 41, &[7], "vehicle_kind"),
-        (len - 4 - 41, &[0xff], "vehicle_kind"),
+    // params: 3 f64, the sigma table (count u8 and 16 points of 16 bytes),
+    // guard u8, min_spacing f64, depth u32, aggregation u8.
+    let guard = 8 + 4 + 4 + 24 + 1 + 16 * 16;
+    let depth = guard + 1 + 8;
+    let road = depth + 4 + 1;
+    let noise = road + 9 + 16 + 32;
+    let last_kind = len - 4 - 58;
+    let cases: [(usize, &[u8], &str); 9] = [
+        (guard, &[3], "guard"),
+        (guard - 257, &[0], "sigma"),
+        (guard - 257, &[17], "sigma"),
+        (depth + 4, &[2], "group_aggregation"),
+        (road, &[2], "road"),
+        (last_kind, &[7], "vehicle_kind"),
+        (last_kind, &[0xff], "vehicle_kind"),
+        (last_kind + 41, &[2], "front_armed"),
         (noise, &[0; 32], "noise_state"),
     ];
     for (at, bytes, field) in cases {
@@ -757,7 +777,7 @@ fn crafted_codes_are_refused_naming_the_field() {
     // The anticipation depth is a parameter: on the ring at most N.
     let ring = encoded(&saved_states()[0]);
     let mut bad = ring.clone();
-    bad[57..61].copy_from_slice(&41u32.to_le_bytes());
+    bad[depth..depth + 4].copy_from_slice(&41u32.to_le_bytes());
     reseal(&mut bad);
     assert_eq!(
         S::decode(&bad).unwrap_err().field(),
@@ -773,8 +793,8 @@ fn a_state_at_the_step_bound_steps_on() {
     let mut config = Config::open_road(8);
     config.params.free_flow_speed = crate::MAX_SPEED;
     config.params.time_gap = crate::MAX_TIME_GAP;
-    config.params.sigma = crate::MAX_SPEED;
-    config.params.guard = false;
+    config.params.sigma = crate::Sigma::constant(crate::MAX_SPEED);
+    config.params.guard = crate::GuardMode::Off;
     config.road = Road::Open {
         initial_spacing: crate::MAX_EXTENT / 8.0,
     };
@@ -886,7 +906,7 @@ fn reset_equals_new_and_leaves_self_alone_on_error() {
     assert_eq!(sim, fresh);
     let before = sim.clone();
     let mut bad = b;
-    bad.params.sigma = -1.0;
+    bad.params.sigma = Sigma::constant(-1.0);
     assert!(sim.reset(&bad, 8, 2).is_err());
     assert_eq!(sim, before);
 }
@@ -978,9 +998,9 @@ fn every_accepted_config_stays_finite() {
         p.free_flow_speed = pick(speeds);
         p.jam_spacing = pick(lengths);
         p.time_gap = pick(gaps);
-        p.sigma = pick(sigmas);
+        p.sigma = crate::Sigma::constant(pick(sigmas));
         p.min_spacing = pick(lengths);
-        p.guard = case % 3 != 0;
+        p.guard = crate::GuardMode::ALL[(case % 3) as usize];
         p.anticipation_depth = 1 + (case as usize / 4) % vehicles.min(3);
         p.group_aggregation = if case % 5 == 0 {
             GroupAggregation::Min
@@ -1038,4 +1058,138 @@ fn every_accepted_config_stays_finite() {
         accepted > 500 && refused > 500,
         "{accepted} accepted, {refused} refused"
     );
+}
+
+/// Standard normal upper tail `Q(x) = P(Z > x)`, through libm's erfc.
+fn normal_upper_tail(x: f64) -> f64 {
+    0.5 * libm::erfc(x / core::f64::consts::SQRT_2)
+}
+
+/// Kolmogorov-Smirnov statistic `sqrt(n) D` of `draws` against `cdf`.
+fn ks_statistic(draws: &mut [f64], cdf: impl Fn(f64) -> f64) -> f64 {
+    draws.sort_by(f64::total_cmp);
+    let n = draws.len() as f64;
+    let mut d: f64 = 0.0;
+    for (i, &x) in draws.iter().enumerate() {
+        let c = cdf(x);
+        d = d.max((i + 1) as f64 / n - c).max(c - i as f64 / n);
+    }
+    n.sqrt() * d
+}
+
+/// `tail()` against the conditional law of a standard normal beyond R,
+/// `F(x) = 1 - Q(x) / Q(R)`, by Kolmogorov-Smirnov on 10^5 draws.
+///
+/// `sqrt(n) D` is asymptotically Kolmogorov-distributed under the null; its
+/// 0.1 % critical value is 1.949, i.e. D < 0.0062 at n = 10^5. A tail that
+/// skipped Marsaglia's rejection step (returning R + Exp(R)) is off the true
+/// CDF by up to 0.037 (at a = 0.18), which gives sqrt(n) D = 11.7: far beyond.
+/// Sampling the whole sampler cannot see this (the tail holds 2.6e-4 of the
+/// mass), hence a test of `tail()` itself.
+#[test]
+fn tail_draws_follow_the_normal_tail() {
+    const DRAWS: usize = 100_000;
+    let r = crate::noise::ZIG_R;
+    let mut rng = stream_rng(13, 0, Stream::Noise);
+    let mut draws: Vec<f64> = (0..DRAWS).map(|_| crate::noise::tail(&mut rng)).collect();
+    assert!(draws.iter().all(|&x| x > r));
+    let q_r = normal_upper_tail(r);
+    let tail_cdf = |x: f64| 1.0 - normal_upper_tail(x) / q_r;
+    let ks = ks_statistic(&mut draws, tail_cdf);
+    assert!(ks < 1.949, "KS statistic sqrt(n) D = {ks}");
+    // The same test sees the tail without its rejection step.
+    let mut rng = stream_rng(13, 0, Stream::Noise);
+    let mut unrejected: Vec<f64> = (0..DRAWS)
+        .map(|_| r - libm::log(crate::noise::unit_open_closed(rng.next_u64())) / r)
+        .collect();
+    let ks = ks_statistic(&mut unrejected, tail_cdf);
+    assert!(ks > 1.949, "the KS test cannot tell R + Exp(R): {ks}");
+}
+
+/// The wedge (slow) path of every layer accepts with its exact probability.
+///
+/// For layer i, x is uniform on `[X[i+1], X[i])` (the part of the layer
+/// outside its rectangle) and the height uniform on `[F[i], F[i+1])`, so the
+/// acceptance probability is the area under the density in that box over
+/// the box's area:
+///
+/// ```text
+/// P_i = (sqrt(pi/2) (erf(X[i]/sqrt 2) - erf(X[i+1]/sqrt 2)) - F[i] (X[i] - X[i+1]))
+///       / ((X[i] - X[i+1]) (F[i+1] - F[i]))
+/// ```
+///
+/// (0.44 to 0.67 across layers). With m = 20,000 wedge trials per layer the
+/// accepted count is binomial(m, P_i): allowed 5 standard deviations
+/// `sqrt(m P_i (1 - P_i))` per layer (over 255 layers a false alarm has
+/// probability 255 * 5.7e-7 = 1.5e-4; the seed is fixed anyway). The x of
+/// each trial is built as the sampler builds it, from a 53-bit uniform drawn
+/// among those that miss the rectangle (modulo bias below 2^-11 of a
+/// probability).
+#[test]
+fn wedge_acceptance_matches_its_exact_probability() {
+    const TRIALS: u32 = 20_000;
+    let sqrt_half_pi = libm::sqrt(core::f64::consts::PI / 2.0);
+    let erf_at = |x: f64| libm::erf(x / core::f64::consts::SQRT_2);
+    let mut rng = stream_rng(21, 0, Stream::Noise);
+    let mut worst: f64 = 0.0;
+    for layer in 1..256 {
+        let (outer, inner) = (ZIG_X[layer], ZIG_X[layer + 1]);
+        let width = outer - inner;
+        let under = sqrt_half_pi * (erf_at(outer) - erf_at(inner)) - ZIG_F[layer] * width;
+        let p = under / (width * (ZIG_F[layer + 1] - ZIG_F[layer]));
+        // The 53-bit uniforms k whose x = k 2^-53 X[i] miss the rectangle:
+        // k >= first, found from the ratio and corrected for its rounding.
+        let x_of = |k: u64| crate::noise::unit_closed_open(k << 11) * outer;
+        let mut first = libm::ceil(inner / outer * (1u64 << 53) as f64) as u64;
+        while first > 0 && x_of(first - 1) >= inner {
+            first -= 1;
+        }
+        while x_of(first) < inner {
+            first += 1;
+        }
+        let span = (1u64 << 53) - first;
+        let mut accepted = 0u32;
+        for _ in 0..TRIALS {
+            let k = first + rng.next_u64() % span;
+            let x = x_of(k);
+            assert!(x >= inner && x < outer);
+            accepted += u32::from(crate::noise::in_wedge(&mut rng, layer, x));
+        }
+        let m = f64::from(TRIALS);
+        let z = (f64::from(accepted) - m * p) / libm::sqrt(m * p * (1.0 - p));
+        assert!(
+            z.abs() < 5.0,
+            "layer {layer}: {accepted} of {TRIALS}, P = {p}, z = {z}"
+        );
+        worst = worst.max(z.abs());
+    }
+    assert!(worst > 0.0);
+}
+
+/// The fast-path share stated in the noise module's docs, from the
+/// committed tables: `(1/256) * sum_i X[i+1] / X[i]`.
+#[test]
+fn fast_path_share_of_the_tables() {
+    let share = |layers: core::ops::Range<usize>| {
+        let count = layers.len() as f64;
+        layers.map(|i| ZIG_X[i + 1] / ZIG_X[i]).sum::<f64>() / count
+    };
+    let all = share(0..256);
+    assert_eq!(std::format!("{:.2}", 100.0 * all), "98.51");
+    assert_eq!(std::format!("{:.2}", 100.0 * share(1..255)), "98.92");
+    // The same share measured on the words the sampler reads: a draw takes
+    // the fast path when x = U * X[layer] < X[layer + 1]. Binomial over
+    // 10^6 words: allowed 5 standard deviations.
+    let mut rng = stream_rng(3, 0, Stream::Noise);
+    let words = 1_000_000u32;
+    let fast = (0..words)
+        .filter(|_| {
+            let bits = rng.next_u64();
+            let layer = (bits & 0xff) as usize;
+            crate::noise::unit_closed_open(bits) * ZIG_X[layer] < ZIG_X[layer + 1]
+        })
+        .count() as f64;
+    let n = f64::from(words);
+    let sd = libm::sqrt(n * all * (1.0 - all));
+    assert!((fast - n * all).abs() < 5.0 * sd, "{fast} of {n}");
 }
