@@ -367,12 +367,18 @@ pub struct RunFigures {
     pub by_kind: bool,
     /// Speed over time (ring).
     pub speed_over_time: bool,
+    /// Space-time coloured by speed with the fitted wave fronts drawn over
+    /// it, for the arms that have fronts to fit.
+    pub wave_fronts: bool,
 }
 
 impl RunFigures {
-    /// How many figures each arm gets.
+    /// How many figures each arm gets (at most).
     pub fn count(self) -> u64 {
-        u64::from(self.by_speed) + u64::from(self.by_kind) + u64::from(self.speed_over_time)
+        u64::from(self.by_speed)
+            + u64::from(self.by_kind)
+            + u64::from(self.speed_over_time)
+            + u64::from(self.wave_fronts)
     }
 }
 
@@ -421,6 +427,15 @@ pub fn write_run_outputs(
             files.extend(write_figure(
                 dir,
                 &format!("{prefix}space_time_by_kind{suffix}"),
+                &fig,
+            )?);
+        }
+        if figures.wave_fronts
+            && let Some(fig) = crate::figures::wave_front_figure(plan, &title, &traj)?
+        {
+            files.extend(write_figure(
+                dir,
+                &format!("{prefix}wave_fronts{suffix}"),
                 &fig,
             )?);
         }
@@ -485,6 +500,7 @@ fn cmd_run(args: &RunArgs) -> Result<()> {
         by_speed: true,
         by_kind: ring,
         speed_over_time: ring,
+        wave_fronts: false,
     };
     crate::simulate::check_run_output_size(&plan, figures.count(), args.force)?;
     let dir = match &args.out {

@@ -24,7 +24,7 @@ use crate::plot::{
 use crate::simulate::Trajectory;
 use anyhow::Result;
 use std::path::{Path, PathBuf};
-use stopgo_kernel::{Road, VehicleKind};
+use stopgo_kernel::{Road, VehicleKind, wave};
 
 /// Writes `figure` as `dir/stem.png` and `dir/stem.svg`; returns the paths.
 pub fn write_figure(dir: &Path, stem: &str, figure: &Figure) -> Result<Vec<PathBuf>> {
@@ -363,4 +363,279 @@ pub fn curve_figures(
         out.push((suffix, figure));
     }
     Ok(out)
+}
+
+/// Fewest braking fronts a chain needs to be drawn as a fitted wave front:
+/// ten vehicles, 15 s at the default time gap, long enough to read its slope.
+pub const MIN_CHAIN_FRONTS: usize = 10;
+
+/// The braking fronts of one recorded run, found and paired exactly as the
+/// kernel's wave-speed estimator does ([`stopgo_kernel::wave`], docs/model.md
+/// §7.1), and chained into waves: each pair links a leader's front to its
+/// follower's, and a chain of links is one wave passing down the vehicles.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WaveFronts {
+    /// Every braking front, in the order the kernel meets them.
+    pub fronts: Vec<wave::Front>,
+    /// Every pair `(leader front, follower front, dx, dt)`, indices into
+    /// `fronts`, in the order the kernel sums them.
+    pub pairs: Vec<(usize, usize, f64, f64)>,
+    /// One fitted line per chain of at least [`MIN_CHAIN_FRONTS`] fronts.
+    pub fitted: Vec<Front>,
+}
+
+impl WaveFronts {
+    /// The run's wave speed as the kernel estimates it, m/s: `sum(dx) /
+    /// sum(dt)` over the pairs, `None` below
+    /// [`MIN_WAVE_PAIRS`](wave::MIN_WAVE_PAIRS) pairs.
+    pub fn wave_speed(&self) -> Option<f64> {
+        if (self.pairs.len() as u64) < wave::MIN_WAVE_PAIRS {
+            return None;
+        }
+        let (dx, dt) = self
+            .pairs
+            .iter()
+            .fold((0.0, 0.0), |(x, t), p| (x + p.2, t + p.3));
+        Some(dx / dt)
+    }
+}
+
+/// Finds, pairs, chains and fits the wave fronts of `traj`, a run of `plan`
+/// recorded at every state (a strided copy has no fronts to find: `None`).
+pub fn wave_fronts(plan: &Plan, traj: &Trajectory) -> Option<WaveFronts> {
+    let params = &plan.params;
+    let time_gap = params.time_gap;
+    let states = traj.time.len();
+    let regular = traj
+        .time
+        .iter()
+        .enumerate()
+        .all(|(k, &t)| t == k as f64 * time_gap);
+    if !regular || states < 2 {
+        return None;
+    }
+    // The kernel's slots: the followers, front to back.
+    let slots: Vec<&crate::simulate::VehicleTrack> =
+        traj.vehicles.iter().filter(|v| v.kind.is_some()).collect();
+    let n = slots.len();
+    let ring_length = match plan.road {
+        Road::Ring { length } => Some(length),
+        Road::Open { .. } => None,
+    };
+    let thresholds = wave::FrontThresholds::new(params);
+    let mut armed: Vec<bool> = slots
+        .iter()
+        .map(|v| thresholds.armed_at(v.speed[0]))
+        .collect();
+    // Each slot's latest front, as an index into `fronts`.
+    let mut latest: Vec<Option<usize>> = vec![None; n];
+    let mut fronts = Vec::new();
+    let mut pairs = Vec::new();
+    let try_pair = |fronts: &[wave::Front], leader: Option<usize>, follower: usize, shift: f64| {
+        let Some(l) = leader else { return None };
+        let mut seen = fronts[l];
+        seen.position += shift;
+        wave::pair(seen, fronts[follower], time_gap).map(|(dx, dt)| (l, follower, dx, dt))
+    };
+    for k in 1..states {
+        let mut first = None;
+        for (i, v) in slots.iter().enumerate() {
+            let (armed_after, fraction) =
+                wave::braking_front(&thresholds, armed[i], v.speed[k - 1], v.speed[k]);
+            armed[i] = armed_after;
+            let Some(fraction) = fraction else { continue };
+            fronts.push(wave::Front::at(
+                k as u64,
+                fraction,
+                v.position[k],
+                v.speed[k],
+                time_gap,
+            ));
+            let this = fronts.len() - 1;
+            if i == 0 {
+                first = Some(this);
+            } else if let Some(p) = try_pair(&fronts, latest[i - 1], this, 0.0) {
+                pairs.push(p);
+            }
+            latest[i] = Some(this);
+        }
+        if let (Some(this), Some(length)) = (first, ring_length)
+            && let Some(p) = try_pair(&fronts, latest[n - 1], this, length)
+        {
+            pairs.push(p);
+        }
+    }
+    let fitted = fit_chains(&fronts, &pairs);
+    Some(WaveFronts {
+        fronts,
+        pairs,
+        fitted,
+    })
+}
+
+/// Chains the pairs into waves and fits each chain of at least
+/// [`MIN_CHAIN_FRONTS`] fronts with a straight line: slope the chain's own
+/// `sum(dx) / sum(dt)` (the estimator restricted to one wave), through the
+/// centroid of its fronts, from its first front's time to its last's.
+/// Positions along a chain are made continuous across the ring's seam (each
+/// link adds its `dx`), so that the drawn line wraps with the trajectories.
+fn fit_chains(fronts: &[wave::Front], pairs: &[(usize, usize, f64, f64)]) -> Vec<Front> {
+    let mut next: Vec<Option<(usize, f64, f64)>> = vec![None; fronts.len()];
+    let mut has_previous = vec![false; fronts.len()];
+    for &(leader, follower, dx, dt) in pairs {
+        if next[leader].is_none() && !has_previous[follower] {
+            next[leader] = Some((follower, dx, dt));
+            has_previous[follower] = true;
+        }
+    }
+    let mut fitted = Vec::new();
+    for start in 0..fronts.len() {
+        if has_previous[start] || next[start].is_none() {
+            continue;
+        }
+        let mut points = vec![(fronts[start].time, fronts[start].position)];
+        let (mut sum_dx, mut sum_dt) = (0.0, 0.0);
+        let mut at = start;
+        while let Some((follower, dx, dt)) = next[at] {
+            let position = points[points.len() - 1].1 + dx;
+            points.push((fronts[follower].time, position));
+            sum_dx += dx;
+            sum_dt += dt;
+            at = follower;
+        }
+        if points.len() < MIN_CHAIN_FRONTS {
+            continue;
+        }
+        let slope = sum_dx / sum_dt;
+        let count = points.len() as f64;
+        let t_mean = points.iter().map(|p| p.0).sum::<f64>() / count;
+        let x_mean = points.iter().map(|p| p.1).sum::<f64>() / count;
+        let line = |t: f64| (t, x_mean + slope * (t - t_mean));
+        fitted.push(Front {
+            start: line(points[0].0),
+            end: line(points[points.len() - 1].0),
+        });
+    }
+    fitted
+}
+
+/// A speed in m/s as km/h text for legends and tables: `-18.3 km/h`.
+pub fn km_per_hour(speed: f64) -> String {
+    format!("{:.1} km/h", speed * 3.6 + 0.0)
+}
+
+/// The space-time diagram of one run coloured by speed, with the fitted
+/// wave fronts of [`wave_fronts`] drawn over it; `None` when the run has no
+/// front to draw (free flow, or a strided copy).
+pub fn wave_front_figure(plan: &Plan, title: &str, traj: &Trajectory) -> Result<Option<Figure>> {
+    let Some(waves) = wave_fronts(plan, traj) else {
+        return Ok(None);
+    };
+    if waves.fitted.is_empty() {
+        return Ok(None);
+    }
+    let measured = waves
+        .wave_speed()
+        .map_or("too few fronts to measure".to_string(), km_per_hour);
+    let label = format!(
+        "fitted wave fronts: this run {measured}; Newell's -s_j/tau {}",
+        km_per_hour(plan.params.newell_wave_speed())
+    );
+    space_time_figure(
+        plan,
+        title,
+        traj,
+        Colouring::BySpeed {
+            max_speed: plan.params.free_flow_speed,
+        },
+        &waves.fitted,
+        &label,
+    )
+    .map(Some)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::HostSim;
+    use crate::simulate::record;
+
+    fn exp5() -> Plan {
+        Plan::new(&crate::presets::load("exp5").unwrap().unwrap()).unwrap()
+    }
+
+    #[test]
+    fn the_figure_finds_the_fronts_the_kernel_estimate_uses() {
+        let plan = exp5();
+        for arm in 0..plan.arms.len() {
+            let (_, traj) = record(&plan, arm, 0).unwrap();
+            let waves = wave_fronts(&plan, &traj).expect("every state recorded");
+            let mut slot: Option<Box<HostSim>> = None;
+            crate::simulate::simulate_in(&mut slot, &plan, arm, 0, |_| {}).unwrap();
+            let m = slot.as_ref().unwrap().metrics();
+            assert_eq!(waves.pairs.len() as u64, m.wave_samples(), "arm {arm}");
+            // The same pairs summed in the same order: the same bits.
+            assert_eq!(
+                waves.wave_speed().map(f64::to_bits),
+                m.wave_speed().map(f64::to_bits),
+                "arm {arm}"
+            );
+        }
+        // The all-HV ring is in stop-and-go: fitted fronts run upstream near
+        // Newell's -5 m/s (the test premise; the kernel's own tests bound the
+        // estimate within 10 %).
+        let (_, traj) = record(&plan, 0, 0).unwrap();
+        let waves = wave_fronts(&plan, &traj).unwrap();
+        assert!(waves.fitted.len() >= 3, "{}", waves.fitted.len());
+        for f in &waves.fitted {
+            let slope = (f.end.1 - f.start.1) / (f.end.0 - f.start.0);
+            assert!((-7.0..=-3.0).contains(&slope), "{slope} m/s");
+        }
+    }
+
+    #[test]
+    fn a_chain_is_fitted_by_its_own_ratio_of_sums() {
+        // Ten fronts, one vehicle apart, exactly 7.5 m upstream per 1.5 s,
+        // then a second chain too short to draw.
+        let mut fronts: Vec<wave::Front> = (0..10)
+            .map(|k| wave::Front {
+                time: 100.0 + 1.5 * f64::from(k),
+                position: 1000.0 - 7.5 * f64::from(k),
+            })
+            .collect();
+        let mut pairs: Vec<(usize, usize, f64, f64)> =
+            (0..9).map(|k| (k, k + 1, -7.5, 1.5)).collect();
+        fronts.extend([
+            wave::Front {
+                time: 300.0,
+                position: 50.0,
+            },
+            wave::Front {
+                time: 301.5,
+                position: 42.5,
+            },
+        ]);
+        pairs.push((10, 11, -7.5, 1.5));
+        let fitted = fit_chains(&fronts, &pairs);
+        assert_eq!(fitted.len(), 1);
+        assert_eq!(fitted[0].start, (100.0, 1000.0));
+        assert_eq!(fitted[0].end, (113.5, 932.5));
+    }
+
+    #[test]
+    fn a_free_flow_run_has_no_wave_front_figure() {
+        // A noiseless ring of automated vehicles stays at its uniform speed.
+        let plan = Plan::new(
+            &crate::scenario::Scenario::from_toml(
+                "road = \"ring\"\nring_length = 2500\nvehicles = 50\nkind = \"AV\"\nmpr = 1.0\n\
+                 horizon = 300\nwarmup = 0",
+                "test",
+            )
+            .unwrap(),
+        )
+        .unwrap();
+        let (_, traj) = record(&plan, 0, 0).unwrap();
+        assert!(wave_fronts(&plan, &traj).unwrap().fronts.is_empty());
+        assert!(wave_front_figure(&plan, "t", &traj).unwrap().is_none());
+    }
 }

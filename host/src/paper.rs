@@ -290,7 +290,15 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
             plan.runs
         );
         timings.insert(plan.scenario.name.clone(), seconds.into());
-        rows.extend(summary_rows(experiment, plan, &headlines));
+        let mut experiment_rows = summary_rows(experiment, plan, &headlines);
+        if experiment == 5 {
+            // The ring's single runs: their wave speeds, from the kernel's
+            // estimator (the batches' runs do not carry it yet).
+            let waves = crate::simulate::wave_speeds(plan, 0)?;
+            let per_arm: Vec<Vec<Option<f64>>> = waves.into_iter().map(|w| vec![w]).collect();
+            set_wave_speeds(&mut experiment_rows, &per_arm);
+        }
+        rows.extend(experiment_rows);
         experiments.push(metadata(plan, "paper")?);
     }
     let header = format!(
@@ -355,12 +363,14 @@ fn single_runs(
             by_speed: true,
             by_kind: false,
             speed_over_time: false,
+            wave_fronts: false,
         }
     } else {
         RunFigures {
             by_speed: true,
             by_kind: true,
             speed_over_time: true,
+            wave_fronts: plan.is_ring(),
         }
     };
     let (results, written) = write_run_outputs(plan, dir, prefix, 0, figures)?;

@@ -1600,6 +1600,24 @@ mod tests {
     }
 
     #[test]
+    fn fronts_wrap_with_the_ring() {
+        // From 120 m at t = 0 upstream at -5 m/s for 60 s: crosses 0 at t = 24 s.
+        let front = Front {
+            start: (0.0, 120.0),
+            end: (60.0, -180.0),
+        };
+        let pieces = wrapped_front(&front, Some(1000.0));
+        assert_eq!(pieces.len(), 2, "{pieces:?}");
+        assert_eq!(pieces[0], [(0.0, 120.0), (24.0, 0.0)]);
+        assert_eq!(pieces[1], [(24.0, 1000.0), (60.0, 820.0)]);
+        // On the open road it is drawn as it is.
+        assert_eq!(
+            wrapped_front(&front, None),
+            [[(0.0, 120.0), (60.0, -180.0)]]
+        );
+    }
+
+    #[test]
     fn tick_labels_drop_needless_digits() {
         let labels: Vec<String> = [35000.0, 2.5, 0.125, -0.0, 0.0, 1e-5]
             .iter()
