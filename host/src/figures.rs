@@ -432,7 +432,7 @@ pub fn wave_fronts(plan: &Plan, traj: &Trajectory) -> Option<WaveFronts> {
     let mut fronts = Vec::new();
     let mut pairs = Vec::new();
     let try_pair = |fronts: &[wave::Front], leader: Option<usize>, follower: usize, shift: f64| {
-        let Some(l) = leader else { return None };
+        let l = leader?;
         let mut seen = fronts[l];
         seen.position += shift;
         wave::pair(seen, fronts[follower], time_gap).map(|(dx, dt)| (l, follower, dx, dt))
