@@ -578,6 +578,50 @@ mod tests {
     }
 
     #[test]
+    fn an_all_zero_generator_is_refused() {
+        // Where the kernel keeps its generator state: the bytes in which two
+        // fresh all-HV roads of different seeds differ (everything else, the
+        // placement included, is equal), up to the kernel's trailing CRC.
+        let blob = |seed: i32| {
+            let mut inst = Instance::new();
+            inst.set(Param::SeedLo.index() as u32, Value::Integer(seed))
+                .unwrap();
+            inst.enter_initialization_mode().unwrap();
+            inst.exit_initialization_mode().unwrap();
+            let sim = inst.sim().unwrap();
+            let mut b = vec![0; sim.encoded_len()];
+            sim.encode(&mut b).unwrap();
+            (inst, b)
+        };
+        let (inst, a) = blob(1);
+        let mut differs = Vec::new();
+        for seed in [2, 3, 4] {
+            let (_, b) = blob(seed);
+            differs.extend((0..a.len() - 4).filter(|&i| a[i] != b[i]));
+        }
+        let (first, last) = (
+            *differs.iter().min().unwrap(),
+            *differs.iter().max().unwrap(),
+        );
+        assert_eq!(last - first + 1, 32, "the generator is 32 bytes");
+        let mut kernel = a.clone();
+        kernel[first..=last].fill(0);
+        let n = kernel.len();
+        let crc = crc32(&kernel[..n - 4]);
+        kernel[n - 4..].copy_from_slice(&crc.to_le_bytes());
+        let bytes = encode(&inst);
+        let at = bytes.len() - n;
+        assert_eq!(&bytes[at..], &a[..]);
+        let e = decode(&crafted(&bytes, |b| b[at..].copy_from_slice(&kernel))).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("not a valid stopgo FMU state: field simulation is invalid"),
+            "{e}"
+        );
+        assert!(e.to_string().contains("noise"), "{e}");
+    }
+
+    #[test]
     fn parameters_are_checked_against_the_table_and_the_simulation() {
         let bytes = encode(&stepped(0));
         // The first parameter (road) is an Integer code: tag 1 + i32.
