@@ -234,7 +234,9 @@ pub fn documentation_html() -> String {
          sigma(v) table.</li>\
          <li>Parameters are checked at <code>fmi2ExitInitializationMode</code>; an invalid value \
          gives fmi2Error and a log line naming the variable, the value and what is allowed.</li>\
-         <li>FMU states can be got, set, serialized and deserialized (versioned byte format).</li>\
+         <li>FMU states can be got, set, serialized and deserialized: a versioned byte format \
+         with a CRC-32 over its payload, every field validated on deserialization (a corrupt \
+         or crafted state is refused with fmi2Error naming the field).</li>\
          <li>Capacity: {cap} vehicles. Per-vehicle arrays are numbered as in the model: on the \
          open road vehicle 0 is the leader and followers are 1..N; on the ring vehicles are \
          0..N-1. Elements with no vehicle read NaN (Reals) or -1 (<code>vehicle_kind</code>); so \
