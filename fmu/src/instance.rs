@@ -910,6 +910,36 @@ mod tests {
     }
 
     #[test]
+    fn every_guard_mode_and_a_sigma_table_step_as_the_kernel_does() {
+        let table = [(0.0, 0.1), (10.0, 0.5), (20.0, 0.3)];
+        for mode in GuardMode::ALL {
+            let mut params = vec![
+                (Param::Road, Value::Integer(1)),
+                (Param::Vehicles, Value::Integer(40)),
+                (Param::RingLength, Value::Real(600.0)),
+                (Param::Kind, Value::Integer(VehicleKind::Pcv as i32)),
+                (Param::Mpr, Value::Real(0.1)),
+                (Param::Guard, Value::Integer(i32::from(mode.code()))),
+                (Param::SigmaPoints, Value::Integer(3)),
+            ];
+            for (k, &(v, sigma)) in table.iter().enumerate() {
+                params.push((Param::SigmaSpeed(k as u8), Value::Real(v)));
+                params.push((Param::SigmaValue(k as u8), Value::Real(sigma)));
+            }
+            let mut inst = initialized(&params);
+            let mut config = Config::ring(600.0, 40);
+            config.fleet.kind = VehicleKind::Pcv;
+            config.fleet.mpr = 0.1;
+            config.params.guard = mode;
+            config.params.sigma = Sigma::table(&table).unwrap();
+            let mut sim = FmuSim::new(&config, variables::DEFAULT_SEED, 0).unwrap();
+            inst.do_step(0.0, 300.0).unwrap();
+            sim.run(200);
+            assert_eq!(inst.sim().unwrap(), &sim, "{}", mode.name());
+        }
+    }
+
+    #[test]
     fn the_sigma_table_is_a_point_count_and_pairs() {
         let speed = |k: u8| Param::SigmaSpeed(k);
         let value = |k: u8| Param::SigmaValue(k);
