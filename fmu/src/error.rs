@@ -235,10 +235,11 @@ impl fmt::Display for FmuError {
                 f,
                 "startTime = {} is too large for time_gap = {}: the kernel's instants \
                  startTime + k time_gap cannot be resolved in floating point (allowed is \
-                 |startTime| * 4 * 2^-52 <= {:e} * time_gap)",
+                 |startTime| at most {} s: 4 * 2^-52 * |startTime| <= {:e} * time_gap)",
                 short(*start),
                 short(*tau),
-                crate::instance::STEP_TOLERANCE
+                short(crate::instance::TIME_RESOLUTION * tau / (4.0 * f64::EPSILON)),
+                crate::instance::TIME_RESOLUTION
             ),
             Self::State(e) => write!(f, "{e}"),
             Self::StateFormat(what) => write!(f, "not a valid stopgo FMU state: {what}"),

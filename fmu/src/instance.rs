@@ -1243,6 +1243,18 @@ mod tests {
                 .starts_with("startTime = 100000000000000000000 is too large"),
             "{e}"
         );
+        assert!(
+            e.to_string()
+                .contains("(allowed is |startTime| at most 1688849860.26"),
+            "{e}"
+        );
+        // Up to that bound the start time is accepted.
+        let mut inst = Instance::new();
+        inst.setup_experiment(1.6e9, None).unwrap();
+        inst.enter_initialization_mode().unwrap();
+        inst.exit_initialization_mode().unwrap();
+        inst.do_step(1.6e9, 1.5).unwrap();
+        assert_eq!(inst.sim().unwrap().steps(), 1);
         // Far off the FMU's time: refused, whatever the magnitudes.
         let mut inst = Instance::new();
         inst.setup_experiment(1e9, None).unwrap();
