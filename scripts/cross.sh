@@ -10,9 +10,10 @@
 #    the FMI 2 calls on linux64, on win64 under Wine and on aarch64 Linux
 #    under qemu-user, each loading its own platform's binary from the
 #    unpacked FMU; every platform must print the linux64 digests, bit for bit.
-# 3. The kernel's tests, golden files included (cargo test -p stopgo-kernel),
-#    for aarch64-unknown-linux-gnu and s390x-unknown-linux-gnu (big-endian)
-#    under qemu-user, and for wasm32-wasip1 under Node's WASI.
+# 3. The kernel's tests, golden files included (cargo test -p stopgo-kernel,
+#    in release, and the golden tests in debug too), for
+#    aarch64-unknown-linux-gnu and s390x-unknown-linux-gnu (big-endian) under
+#    qemu-user, and for wasm32-wasip1 under Node's WASI.
 #
 # Installs what is missing (Debian packages, Rust targets), quickly when all
 # is there. In CI (CI=true) anything that cannot be installed or run is a
@@ -219,15 +220,21 @@ kernel_test() { # TRIPLE NEEDS...
     have "$tool" || { cannot "kernel tests for $triple: no $tool"; return 0; }
   done
   has_target "$triple" || { cannot "kernel tests for $triple: no Rust target"; return 0; }
-  local log=$work/kernel-$triple.log
-  if ! cargo test -p stopgo-kernel --target "$triple" >"$log" 2>&1; then
-    tail -n 60 "$log" >&2
-    fail "kernel tests fail on $triple (whole log: $log)"
-  fi
-  # Every test binary must have run some tests: a runner that starts
-  # nothing must not pass as "0 passed".
-  grep -E '^test result: ' "$log" | sed "s/^/$triple: /"
-  grep -qE '^test result: ok\. [1-9]' "$log" || fail "no kernel test ran on $triple ($log)"
+  # All of them in release (the build that ships, and ten times quicker
+  # under qemu than debug), and the golden files in debug too, as natively.
+  local profile log
+  for profile in release debug; do
+    log=$work/kernel-$triple-$profile.log
+    local args=(-p stopgo-kernel --target "$triple")
+    if [ "$profile" = release ]; then args+=(--release); else args+=(--test golden); fi
+    if ! cargo test "${args[@]}" >"$log" 2>&1; then
+      tail -n 60 "$log" >&2
+      fail "kernel tests ($profile) fail on $triple (whole log: $log)"
+    fi
+    grep -E '^test result: ' "$log" | sed "s/^/$triple $profile: /"
+    # A runner that starts nothing must not pass as "0 passed".
+    grep -qE '^test result: ok\. [1-9]' "$log" || fail "no kernel test ran on $triple ($log)"
+  done
 }
 kernel_test aarch64-unknown-linux-gnu qemu-aarch64 aarch64-linux-gnu-gcc
 kernel_test s390x-unknown-linux-gnu qemu-s390x s390x-linux-gnu-gcc
