@@ -141,20 +141,26 @@ else
 fi
 
 # What fmpy (tests/python's venv) reads from the archives: the platforms it
-# would offer.
+# would offer, and whether it validates them.
 if [ -x .venv/bin/python ] && .venv/bin/python -c 'import fmpy' 2>/dev/null; then
   want="['linux64']"
   $win && want="['linux64', 'win64']"
   .venv/bin/python - "$target/fmu" "$want" "$a64" <<'PY'
 import sys
 import fmpy
+from fmpy.validation import validate_fmu
 fmus, want, a64 = sys.argv[1], sys.argv[2], sys.argv[3] == "true"
 checks = [("stopgo.fmu", want)] + ([("stopgo-aarch64.fmu", "['linux64']")] if a64 else [])
 for name, expected in checks:
     found = str(fmpy.supported_platforms(f"{fmus}/{name}"))
     if found != expected:
         sys.exit(f"fmpy sees platforms {found} in {name}, not {expected}")
-    print(f"fmpy: {name}: {found}")
+    # tests/python validates stopgo.fmu in depth; the aarch64 archive is
+    # checked here.
+    problems = validate_fmu(f"{fmus}/{name}")
+    if problems:
+        sys.exit(f"fmpy's validate_fmu refuses {name}: {problems}")
+    print(f"fmpy: {name}: {found}, valid")
 PY
 else
   cannot "fmpy's view of the FMUs: no .venv with fmpy (scripts/test.sh makes it)"
