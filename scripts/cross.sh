@@ -10,9 +10,10 @@
 #    the FMI 2 calls on linux64, on win64 under Wine and on aarch64 Linux
 #    under qemu-user, each loading its own platform's binary from the
 #    unpacked FMU; every platform must print the linux64 digests, bit for bit.
-# 3. The kernel's tests, golden files included (cargo test -p stopgo-kernel),
-#    for aarch64-unknown-linux-gnu and s390x-unknown-linux-gnu (big-endian)
-#    under qemu-user, and for wasm32-wasip1 under Node's WASI.
+# 3. The kernel's tests, golden files included (cargo test -p stopgo-kernel,
+#    in release, and the golden tests in debug too), for
+#    aarch64-unknown-linux-gnu and s390x-unknown-linux-gnu (big-endian) under
+#    qemu-user, and for wasm32-wasip1 under Node's WASI.
 #
 # Installs what is missing (Debian packages, Rust targets), quickly when all
 # is there. In CI (CI=true) anything that cannot be installed or run is a
@@ -140,20 +141,26 @@ else
 fi
 
 # What fmpy (tests/python's venv) reads from the archives: the platforms it
-# would offer.
+# would offer, and whether it validates them.
 if [ -x .venv/bin/python ] && .venv/bin/python -c 'import fmpy' 2>/dev/null; then
   want="['linux64']"
   $win && want="['linux64', 'win64']"
   .venv/bin/python - "$target/fmu" "$want" "$a64" <<'PY'
 import sys
 import fmpy
+from fmpy.validation import validate_fmu
 fmus, want, a64 = sys.argv[1], sys.argv[2], sys.argv[3] == "true"
 checks = [("stopgo.fmu", want)] + ([("stopgo-aarch64.fmu", "['linux64']")] if a64 else [])
 for name, expected in checks:
     found = str(fmpy.supported_platforms(f"{fmus}/{name}"))
     if found != expected:
         sys.exit(f"fmpy sees platforms {found} in {name}, not {expected}")
-    print(f"fmpy: {name}: {found}")
+    # tests/python validates stopgo.fmu in depth; the aarch64 archive is
+    # checked here.
+    problems = validate_fmu(f"{fmus}/{name}")
+    if problems:
+        sys.exit(f"fmpy's validate_fmu refuses {name}: {problems}")
+    print(f"fmpy: {name}: {found}, valid")
 PY
 else
   cannot "fmpy's view of the FMUs: no .venv with fmpy (scripts/test.sh makes it)"
@@ -219,15 +226,21 @@ kernel_test() { # TRIPLE NEEDS...
     have "$tool" || { cannot "kernel tests for $triple: no $tool"; return 0; }
   done
   has_target "$triple" || { cannot "kernel tests for $triple: no Rust target"; return 0; }
-  local log=$work/kernel-$triple.log
-  if ! cargo test -p stopgo-kernel --target "$triple" >"$log" 2>&1; then
-    tail -n 60 "$log" >&2
-    fail "kernel tests fail on $triple (whole log: $log)"
-  fi
-  # Every test binary must have run some tests: a runner that starts
-  # nothing must not pass as "0 passed".
-  grep -E '^test result: ' "$log" | sed "s/^/$triple: /"
-  grep -qE '^test result: ok\. [1-9]' "$log" || fail "no kernel test ran on $triple ($log)"
+  # All of them in release (the build that ships, and ten times quicker
+  # under qemu than debug), and the golden files in debug too, as natively.
+  local profile log
+  for profile in release debug; do
+    log=$work/kernel-$triple-$profile.log
+    local args=(-p stopgo-kernel --target "$triple")
+    if [ "$profile" = release ]; then args+=(--release); else args+=(--test golden); fi
+    if ! cargo test "${args[@]}" >"$log" 2>&1; then
+      tail -n 60 "$log" >&2
+      fail "kernel tests ($profile) fail on $triple (whole log: $log)"
+    fi
+    grep -E '^test result: ' "$log" | sed "s/^/$triple $profile: /"
+    # A runner that starts nothing must not pass as "0 passed".
+    grep -qE '^test result: ok\. [1-9]' "$log" || fail "no kernel test ran on $triple ($log)"
+  done
 }
 kernel_test aarch64-unknown-linux-gnu qemu-aarch64 aarch64-linux-gnu-gcc
 kernel_test s390x-unknown-linux-gnu qemu-s390x s390x-linux-gnu-gcc
