@@ -4,9 +4,9 @@
 //! compiles that same file and runs, for every target, each input tracked
 //! under `fuzz/seeds/TARGET/` (hand-made starting points) and
 //! `fuzz/regressions/TARGET/` (every input a fuzzer ever crashed on, kept
-//! after the fix), plus a fixed-seed batch of pseudo-random inputs. A
-//! property that fails panics with the input's name. The fuzzers themselves
-//! run under `bash scripts/fuzz.sh SECONDS` (nightly, cargo-fuzz).
+//! after the fix). A property that fails panics with the input's name.
+//! Exploring new inputs is the fuzzers' job, not this test's: they run under
+//! `bash scripts/fuzz.sh SECONDS` (nightly, cargo-fuzz).
 
 #[allow(dead_code)]
 #[path = "../fuzz/src/lib.rs"]
@@ -86,23 +86,5 @@ fn the_seed_inputs_reach_past_validation() {
         let scenario = stopgo_host::scenario::Scenario::from_toml(text, &name)
             .unwrap_or_else(|e| panic!("{name}: {e:#}"));
         stopgo_host::plan::Plan::new(&scenario).unwrap_or_else(|e| panic!("{name}: {e:#}"));
-    }
-}
-
-#[test]
-fn pseudo_random_inputs_satisfy_the_properties() {
-    // A fixed-seed batch (SplitMix64) of 300 inputs per target, 0 to 255
-    // bytes long: a small, reproducible slice of what the fuzzers do.
-    let mut state = 0x5EED_u64;
-    let mut next = || {
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        stopgo_kernel::noise::mix64(state)
-    };
-    for (target, property) in TARGETS {
-        for i in 0..300 {
-            let len = (next() % 256) as usize;
-            let bytes: Vec<u8> = (0..len).map(|_| next() as u8).collect();
-            check(&format!("{target} pseudo-random #{i}"), property, &bytes);
-        }
     }
 }

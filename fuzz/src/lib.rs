@@ -235,18 +235,31 @@ pub fn state_decode(data: &[u8]) {
     }
 }
 
-/// Applies the input's remaining (offset, xor) pairs to `bytes`; an offset
-/// past the end truncates instead.
+/// Applies the input's remaining (offset, op) pairs to `bytes`: most ops
+/// xor one byte; 0xfc, 0xfd and 0xfe write a NaN, an infinity or `u64::MAX`
+/// (a counter on the brink of overflow) as 8 bytes there; 0xff truncates.
 fn flip_bytes(input: &mut Input<'_>, bytes: &mut Vec<u8>) {
     let mut pairs = input.rest().len() / 3;
     while pairs > 0 && !bytes.is_empty() {
         pairs -= 1;
-        let at = usize::from(input.u16());
-        let xor = input.u8();
-        if at < bytes.len() {
-            bytes[at] ^= xor;
-        } else if xor == 0xff {
-            bytes.truncate(at % bytes.len());
+        let at = usize::from(input.u16()) % (bytes.len() + 8);
+        let op = input.u8();
+        let word = match op {
+            0xfc => Some(f64::NAN.to_bits()),
+            0xfd => Some(f64::INFINITY.to_bits()),
+            0xfe => Some(u64::MAX),
+            _ => None,
+        };
+        if op == 0xff {
+            bytes.truncate(at.min(bytes.len()));
+        } else if let Some(word) = word {
+            for (i, b) in word.to_le_bytes().into_iter().enumerate() {
+                if let Some(x) = bytes.get_mut(at + i) {
+                    *x = b;
+                }
+            }
+        } else if let Some(x) = bytes.get_mut(at) {
+            *x ^= op;
         }
     }
 }
