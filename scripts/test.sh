@@ -89,5 +89,8 @@ else
 fi
 
 step "FMU build and fmpy tests"
+bash scripts/fmu_importers.sh "$venv"
 bash fmu/build.sh
+step "Slurm: a real single-node cluster" && bash scripts/slurm.sh
+bash scripts/cross.sh  # win64 under Wine, aarch64 and s390x under qemu, wasm32 under Node
 "$venv/bin/python" -m pytest -q tests/python

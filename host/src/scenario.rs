@@ -271,11 +271,12 @@ impl Default for Scenario {
             positions: None,
             anticipation_depth: p.anticipation_depth as i64,
             group_aggregation: Aggregation::Mean,
-            sigma: Real(p.sigma),
+            // A scalar sigma until scenarios take tables: the default is one point.
+            sigma: Real(p.sigma.points()[0].1),
             free_flow_speed: Real(p.free_flow_speed),
             jam_spacing: Real(p.jam_spacing),
             time_gap: Real(p.time_gap),
-            guard: p.guard,
+            guard: p.guard != stopgo_kernel::GuardMode::Off,
             min_spacing: Real(p.min_spacing),
             horizon: Real(DEFAULT_HORIZON),
             warmup: Real(DEFAULT_WARMUP),
@@ -357,7 +358,8 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ),
     (
         "guard",
-        "Collision guard v <= (s - min_spacing) / tau; activations are counted. Default true.",
+        "Collision guard: true is the exact guard (a vehicle ends at least min_spacing behind \
+         where its leader ends; activations are counted), false the literal formulas. Default true.",
     ),
     (
         "min_spacing",

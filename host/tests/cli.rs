@@ -402,9 +402,7 @@ seed = 5
 const LONG_RUNS: usize = if cfg!(debug_assertions) { 1500 } else { 5000 };
 
 fn checkpoint_records(out: &Path) -> usize {
-    let len = std::fs::metadata(out.join(".checkpoint.stopgo")).map_or(0, |m| m.len() as usize);
-    // Header 32 bytes; a record is 56 bytes plus 8 per curve point (201 states).
-    len.saturating_sub(32) / (56 + 8 * 201)
+    stopgo_host::checkpoint::count_records(&out.join(".checkpoint.stopgo"))
 }
 
 fn interrupt_mid_batch(
@@ -507,6 +505,7 @@ fn paper_writes_every_figure_and_the_summary() {
         "fig3_curves",
         "fig4_curves_mpr1pct",
         "fig4_curves_mpr2pct",
+        "fig5_space_time_all-HV",
         "fig5_space_time_by_kind_all-HV",
         "fig5_space_time_by_kind_MAV-2pct",
         "fig5_speed_over_time_FCAV-2pct",

@@ -14,6 +14,11 @@
 //! front doors read observables and metrics and turn them into files or FMU
 //! outputs.
 //!
+//! The collision guard ([`GuardMode`], default exact) is resolved inside the
+//! step by [`guard`]; the noise intensity is a constant or a `sigma(v)`
+//! table ([`Sigma`]); the per-run wave-speed estimate
+//! ([`Metrics::wave_speed`]) is defined in [`wave`].
+//!
 //! ## Determinism
 //! A run is fixed by its configuration, a master seed and a run index (see
 //! [`noise`] for how those become the noise and placement streams, and for
@@ -38,23 +43,42 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+// The model's bits are defined by IEEE-754 double arithmetic, one rounding
+// per operation. x87 floating point (x86 without SSE2, e.g. i586) rounds to
+// 80-bit extended precision first and changes 20 of the 28 golden
+// trajectories, so such a target is refused rather than silently different.
+#[cfg(all(target_arch = "x86", not(target_feature = "sse2")))]
+compile_error!(
+    "stopgo-kernel supports IEEE double targets only: this x86 target has no SSE2, so f64 \
+     arithmetic would run on the x87 unit in extended precision and the same seed would no \
+     longer give the same bits. Build for x86_64, or for i686 with SSE2 (the default of \
+     i686-unknown-linux-gnu, or RUSTFLAGS=\"-C target-feature=+sse2\")."
+);
+
 pub mod config;
 pub mod error;
+pub mod guard;
 mod math;
 pub mod metrics;
 pub mod noise;
 pub mod placement;
 pub mod sim;
 pub mod state;
+pub mod time;
+pub mod wave;
 mod ziggurat_tables;
 
+#[cfg(test)]
+mod model_tests;
 #[cfg(test)]
 mod tests;
 
 pub use config::{
-    Config, Fleet, GroupAggregation, MAX_ANTICIPATION_DEPTH, Params, Placement, Road, VehicleKind,
-    check_leader_speed,
+    Config, Fleet, GroupAggregation, GuardMode, MAX_ANTICIPATION_DEPTH, MAX_EXTENT, MAX_POSITION,
+    MAX_SIGMA_POINTS, MAX_SPEED, MAX_STEPS, MAX_TIME_GAP, MIN_TIME_GAP, Params, Placement, Road,
+    Sigma, VehicleKind, check_leader_speed,
 };
 pub use error::{ConfigError, Field, StateError};
 pub use metrics::Metrics;
 pub use sim::{OVERLAP_TOLERANCE, Sim};
+pub use time::{STEP_TOLERANCE, whole_steps};
