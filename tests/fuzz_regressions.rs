@@ -34,7 +34,11 @@ fn tracked_inputs(target: &str) -> Vec<(String, Vec<u8>)> {
         };
         for entry in entries {
             let path = entry.expect("readable directory entry").path();
-            if path.is_file() && path.file_name().is_some_and(|n| n != ".gitkeep") {
+            if path.is_file()
+                && path
+                    .file_name()
+                    .is_some_and(|n| n != ".gitkeep" && n != "README.md")
+            {
                 let bytes = std::fs::read(&path).expect("readable input");
                 let file = path.file_name().map(|n| n.to_string_lossy().into_owned());
                 inputs.push((

@@ -12,7 +12,8 @@
 //! package can compile this file as it is.
 
 use stopgo_kernel::{
-    Config, GroupAggregation, GuardMode, Params, Placement, Road, Sigma, Sim, VehicleKind,
+    Config, GroupAggregation, GuardMode, MAX_SIGMA_POINTS, Params, Placement, Road, Sigma, Sim,
+    VehicleKind,
 };
 
 /// Vehicle capacity of the kernel under test: small, so that each input is
@@ -99,18 +100,6 @@ pub fn config_from<'p>(input: &mut Input<'_>, positions: &'p mut Vec<usize>) -> 
         free_flow_speed: input.f64_near(defaults.free_flow_speed),
         jam_spacing: input.f64_near(defaults.jam_spacing),
         time_gap: input.f64_near(defaults.time_gap),
-        sigma: if input.u8() % 2 == 0 {
-            Sigma::constant(input.f64_near(0.25))
-        } else {
-            // A table of 1 to 4 fuzzed points (validation judges them).
-            let count = usize::from(input.u8() % 4) + 1;
-            let mut points = [(0.0, 0.0); 4];
-            for point in &mut points[..count] {
-                *point = (input.f64_near(10.0), input.f64_near(0.25));
-            }
-            Sigma::table(&points[..count]).unwrap_or_default()
-        },
-        guard: GuardMode::from_code(input.u8() % 3).unwrap_or_default(),
         min_spacing: input.f64_near(defaults.min_spacing),
         anticipation_depth: usize::from(input.u8() % 20),
         group_aggregation: if input.u8() % 2 == 0 {
@@ -118,6 +107,10 @@ pub fn config_from<'p>(input: &mut Input<'_>, positions: &'p mut Vec<usize>) -> 
         } else {
             GroupAggregation::Min
         },
+        // `sigma` and `guard` come from `guard_and_sigma`, read after the
+        // rest of the input: they joined the input after the first crashes
+        // were kept under fuzz/regressions, which keep their meaning so.
+        ..defaults
     };
     let kind = VehicleKind::from_code(input.u8() % 8).unwrap_or(VehicleKind::Hv);
     let mpr = match input.u8() % 4 {
@@ -152,6 +145,29 @@ pub fn config_from<'p>(input: &mut Input<'_>, positions: &'p mut Vec<usize>) -> 
     }
 }
 
+/// Sets the guard mode and the noise (a constant, or a table of 0 to
+/// `MAX_SIGMA_POINTS + 1` points, so that refused counts are tried too) from
+/// the input. `Err` when `Sigma::table` refuses the table: a validation
+/// error, which satisfies every property.
+pub fn guard_and_sigma(input: &mut Input<'_>, params: &mut Params) -> Result<(), ()> {
+    params.guard = GuardMode::from_code(input.u8() % 3).unwrap_or_default();
+    match input.u8() % 4 {
+        0 => {}
+        1 => params.sigma = Sigma::constant(input.f64_near(0.25)),
+        _ => {
+            let count = usize::from(input.u8()) % (MAX_SIGMA_POINTS + 2);
+            let mut points = Vec::with_capacity(count);
+            let mut speed = input.f64_near(1.0) - 1.0;
+            for _ in 0..count {
+                points.push((speed, input.f64_near(0.25)));
+                speed += input.f64_near(5.0);
+            }
+            params.sigma = Sigma::table(&points).map_err(|_| ())?;
+        }
+    }
+    Ok(())
+}
+
 /// Every position, speed and spacing of `sim` is finite.
 fn assert_finite(sim: &Sim<CAP>, when: &str) {
     let finite = sim.positions().iter().all(|x| x.is_finite())
@@ -159,7 +175,8 @@ fn assert_finite(sim: &Sim<CAP>, when: &str) {
         && sim.spacings().iter().all(|x| x.is_finite())
         && sim.leader_position().is_finite()
         && sim.leader_speed().is_finite()
-        && sim.speed_spread().is_finite();
+        && sim.speed_spread().is_finite()
+        && sim.metrics().wave_speed().is_none_or(f64::is_finite);
     assert!(
         finite,
         "non-finite state {when} (step {}) of a validated config: {:?} {:?}",
@@ -205,9 +222,12 @@ fn assert_round_trip(sim: &Sim<CAP>) {
 pub fn config_sim(data: &[u8]) {
     let mut input = Input::new(data);
     let mut positions = Vec::new();
-    let config = config_from(&mut input, &mut positions);
+    let mut config = config_from(&mut input, &mut positions);
     let (seed, run_index) = (input.u64(), u64::from(input.u16()));
     let steps = u64::from(input.u8()) % (MAX_STEPS + 1);
+    if guard_and_sigma(&mut input, &mut config.params).is_err() {
+        return;
+    }
     let Ok(mut sim) = Sim::<CAP>::new(&config, seed, run_index) else {
         return;
     };
@@ -230,11 +250,16 @@ pub fn state_decode(data: &[u8]) {
         input.rest().to_vec()
     } else {
         let mut positions = Vec::new();
-        let config = config_from(&mut input, &mut positions);
-        let Ok(mut sim) = Sim::<CAP>::new(&config, input.u64(), 0) else {
+        let mut config = config_from(&mut input, &mut positions);
+        let seed = input.u64();
+        let steps = u64::from(input.u8() % 16);
+        if guard_and_sigma(&mut input, &mut config.params).is_err() {
+            return;
+        }
+        let Ok(mut sim) = Sim::<CAP>::new(&config, seed, 0) else {
             return;
         };
-        sim.run(u64::from(input.u8() % 16));
+        sim.run(steps);
         let mut bytes = encoded(&sim);
         flip_bytes(&mut input, &mut bytes);
         bytes
