@@ -261,7 +261,15 @@ pub fn state_decode(data: &[u8]) {
         };
         sim.run(steps);
         let mut bytes = encoded(&sim);
+        let reseal = input.u8() % 4 != 0;
         flip_bytes(&mut input, &mut bytes);
+        if reseal && bytes.len() >= 4 {
+            // Most flips are caught by the CRC-32 alone; sealing the flipped
+            // bytes with a fresh checksum lets them reach the field checks.
+            let at = bytes.len() - 4;
+            let crc = stopgo_kernel::state::crc32(&bytes[..at]);
+            bytes[at..].copy_from_slice(&crc.to_le_bytes());
+        }
         bytes
     };
     if let Ok(sim) = Sim::<CAP>::decode(&bytes) {
@@ -385,7 +393,14 @@ pub fn fmu_deserialize(data: &[u8]) {
             }
         }
         let mut bytes = state::encode(&fmu);
+        let reseal = input.u8() % 4 != 0;
         flip_bytes(&mut input, &mut bytes);
+        if reseal && bytes.len() >= state::HEADER_LEN {
+            // As in `state_decode`: a fresh CRC-32 of the payload (the
+            // header's last 4 bytes) lets flipped fields reach their checks.
+            let crc = stopgo_kernel::state::crc32(&bytes[state::HEADER_LEN..]);
+            bytes[state::HEADER_LEN - 4..state::HEADER_LEN].copy_from_slice(&crc.to_le_bytes());
+        }
         bytes
     };
     let Ok(mut fmu) = state::decode(&bytes) else {
