@@ -108,13 +108,14 @@ pub fn checkpoint_header(plan: &Plan) -> Result<Header> {
     })
 }
 
-/// Length of one run's curve: followers (open road) or states (ring).
+/// Length of the longest run's curve: followers (open road) or states
+/// (ring). Every checkpoint record holds this many points; a sweep's arms
+/// with shorter curves are padded with NaN there and cut back on resume.
 pub fn curve_len(plan: &Plan) -> usize {
-    if plan.is_ring() {
-        plan.steps as usize + 1
-    } else {
-        plan.vehicles
-    }
+    (0..plan.arms.len())
+        .map(|a| plan.curve_len(a))
+        .max()
+        .unwrap_or(0)
 }
 
 /// Runs every (arm, run) of `plan`.
@@ -146,7 +147,9 @@ pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
                     }
                     let job = run * arms + arm;
                     if slots[job].is_none() {
-                        slots[job] = Some(r.result);
+                        let mut result = r.result;
+                        result.curve.truncate(plan.curve_len(arm));
+                        slots[job] = Some(result);
                         resumed += 1;
                     }
                 }
@@ -157,6 +160,7 @@ pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
         }
     };
     let pending: Vec<usize> = (0..total).filter(|&j| slots[j].is_none()).collect();
+    let longest = curve_len(plan);
 
     let bar = if opts.progress && std::io::stderr().is_terminal() {
         ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::stderr())
@@ -205,7 +209,13 @@ pub fn run_batch(plan: &Plan, opts: &BatchOptions<'_>) -> Result<BatchOutcome> {
                 let c = &mut *guard;
                 let filed = result.and_then(|r| {
                     if let Some(ck) = c.checkpoint.as_mut() {
-                        ck.append(arm as u32, run, &r)?;
+                        if r.curve.len() < longest {
+                            let mut padded = r.clone();
+                            padded.curve.resize(longest, f64::NAN);
+                            ck.append(arm as u32, run, &padded)?;
+                        } else {
+                            ck.append(arm as u32, run, &r)?;
+                        }
                     }
                     c.slots[job] = Some(r);
                     Ok(())

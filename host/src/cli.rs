@@ -163,7 +163,7 @@ pub fn load_plan(args: &ScenarioArgs) -> Result<Plan> {
         Some(preset) => preset?,
         None => {
             let path = Path::new(&args.scenario);
-            let text = std::fs::read_to_string(path).map_err(|e| {
+            let text = crate::scenario::read_scenario_file(path).map_err(|e| {
                 InputError::new(format!(
                     "scenario `{}` is neither a preset (`stopgo scenarios` lists them) nor a \
                      readable TOML file: {e}",
@@ -276,7 +276,7 @@ fn cmd_scenarios() -> Result<()> {
 
 fn cmd_show(args: &ScenarioArgs) -> Result<()> {
     let plan = load_plan(args)?;
-    print!("{}", plan.scenario.to_commented_toml()?);
+    print!("{}", crate::plan::show(&plan)?);
     Ok(())
 }
 
@@ -303,14 +303,13 @@ pub fn write_run_outputs(
 ) -> Result<(Vec<Vec<RunResult>>, Vec<PathBuf>)> {
     let mut results = Vec::new();
     let mut files = Vec::new();
-    let n = plan.vehicles;
     for arm in 0..plan.arms.len() {
         let (result, traj) = record(plan, arm, run)?;
-        let label = plan.arms[arm].label(n);
+        let label = plan.label(arm);
         let suffix = if plan.arms.len() == 1 {
             String::new()
         } else {
-            format!("_{}", plan.arms[arm].file_label(n))
+            format!("_{}", plan.file_label(arm))
         };
         let csv = dir.join(format!("{prefix}trajectories{suffix}.csv"));
         write_atomic(&csv, &trajectories_csv(&traj))?;
@@ -322,7 +321,7 @@ pub fn write_run_outputs(
                 &title,
                 &traj,
                 Colouring::BySpeed {
-                    max_speed: plan.params.free_flow_speed,
+                    max_speed: plan.setting(arm).params.free_flow_speed,
                 },
             )?;
             files.extend(write_figure(
@@ -432,11 +431,11 @@ fn cmd_run(args: &RunArgs) -> Result<()> {
         "wall_seconds": started.elapsed().as_secs_f64(),
     });
     write_metadata(&dir, &meta)?;
-    for (arm, r) in plan.arms.iter().zip(&results) {
+    for (arm, r) in results.iter().enumerate() {
         let r = &r[0];
         println!(
             "{:<12} {} = {:.4} m/s, min spacing {:.3} m, guard activations {}, overlaps {}, stopped {:.4}",
-            arm.label(plan.vehicles),
+            plan.label(arm),
             crate::output::headline_name(&plan),
             r.headline(),
             r.min_spacing,
@@ -537,11 +536,11 @@ pub fn command_line_batch<'a>(
 /// Prints each arm's headline estimate.
 pub fn print_headlines(plan: &Plan, summaries: &[ArmSummary]) {
     let name = crate::output::headline_name(plan);
-    for (arm, s) in plan.arms.iter().zip(summaries) {
+    for (arm, s) in summaries.iter().enumerate() {
         let h = s.headline;
         println!(
             "{:<12} {name} = {:.4} m/s (95 % CI {:.4} to {:.4}, {} runs)",
-            arm.label(plan.vehicles),
+            plan.label(arm),
             h.mean,
             h.ci_low,
             h.ci_high,

@@ -105,35 +105,42 @@ pub fn curve_figures(
     title: &str,
     summaries: &[ArmSummary],
 ) -> Result<Vec<(String, Figure)>> {
-    let n = plan.vehicles;
-    let mut mprs: Vec<f64> = Vec::new();
+    // One chart per setting of the swept fields and MPR, each with its
+    // setting's all-HV baseline.
+    let mut groups: Vec<(usize, Option<f64>)> = Vec::new();
     for a in plan.arms.iter().filter(|a| !a.is_baseline()) {
-        if !mprs.contains(&a.mpr) {
-            mprs.push(a.mpr);
+        if !groups.contains(&(a.setting, Some(a.mpr))) {
+            groups.push((a.setting, Some(a.mpr)));
         }
     }
-    let groups: Vec<Option<f64>> = if mprs.is_empty() {
-        vec![None]
-    } else {
-        mprs.iter().copied().map(Some).collect()
-    };
+    for (i, _) in plan.settings.iter().enumerate() {
+        if !groups.iter().any(|g| g.0 == i) {
+            groups.push((i, None));
+        }
+    }
+    groups.sort_by_key(|g| g.0);
+    let mprs_per_setting = |i: usize| groups.iter().filter(|g| g.0 == i && g.1.is_some()).count();
     let (x_label, y_label) = if plan.is_ring() {
         ("time (s)", "cross-vehicle speed std (m/s)")
     } else {
         ("follower", "speed std over the window (m/s)")
     };
     let mut out = Vec::new();
-    for group in &groups {
+    for &(setting_index, group) in &groups {
+        let setting = &plan.settings[setting_index];
         let series: Vec<Series> = plan
             .arms
             .iter()
+            .enumerate()
             .zip(summaries)
-            .filter(|(a, _)| a.is_baseline() || Some(a.mpr) == *group)
-            .map(|(a, s)| {
+            .filter(|((_, a), _)| {
+                a.setting == setting_index && (a.is_baseline() || Some(a.mpr) == group)
+            })
+            .map(|((arm, a), s)| {
                 let x = (0..s.curve.len())
                     .map(|p| {
                         if plan.is_ring() {
-                            p as f64 * plan.params.time_gap
+                            p as f64 * setting.params.time_gap
                         } else {
                             (p + 1) as f64
                         }
@@ -146,19 +153,23 @@ pub fn curve_figures(
                     )
                 });
                 Series {
-                    label: a.label(n),
+                    label: if plan.settings.len() > 1 {
+                        a.label(setting.vehicles)
+                    } else {
+                        plan.label(arm)
+                    },
                     x,
                     y: s.curve.iter().map(|e| e.mean).collect(),
                     band,
                 }
             })
             .collect();
-        let (suffix, full_title) = match (group, groups.len()) {
+        let (mut suffix, mut full_title) = match (group, mprs_per_setting(setting_index)) {
             (Some(m), 2..) => (
-                format!("_mpr{}pct", percent(*m)),
+                format!("_mpr{}pct", percent(m)),
                 format!(
                     "{title}, MPR {} % ({} runs, 95 % CI)",
-                    percent(*m),
+                    percent(m),
                     plan.runs
                 ),
             ),
@@ -167,6 +178,18 @@ pub fn curve_figures(
                 format!("{title} ({} runs, 95 % CI)", plan.runs),
             ),
         };
+        if !setting.values.is_empty() {
+            suffix = format!("_{}{suffix}", setting.file_label());
+            full_title = format!("{title}, {} ({} runs, 95 % CI)", setting.label(), plan.runs);
+            if let (Some(m), 2..) = (group, mprs_per_setting(setting_index)) {
+                full_title = format!(
+                    "{title}, {}, MPR {} % ({} runs, 95 % CI)",
+                    setting.label(),
+                    percent(m),
+                    plan.runs
+                );
+            }
+        }
         let figure = line_chart(&LineChart {
             title: &full_title,
             x_label,

@@ -58,9 +58,40 @@ pub fn trajectories_csv(traj: &Trajectory) -> Vec<u8> {
     out.into_bytes()
 }
 
+/// The leading columns of every per-arm table: one per swept field (see
+/// [`Plan::swept`]), then the kind, the MPR and the count of intelligent
+/// vehicles. Without a sweep: `kind,mpr,intelligent_vehicles`.
+pub fn arm_header(plan: &Plan) -> String {
+    let mut head: Vec<&str> = plan.swept.clone();
+    head.extend(["kind", "mpr", "intelligent_vehicles"]);
+    head.join(",")
+}
+
 fn arm_columns(plan: &Plan, arm: usize) -> String {
     let a = plan.arms[arm];
-    format!("{},{},{}", a.kind.name(), float(a.mpr), a.intelligent)
+    let mut cells: Vec<String> = plan
+        .setting(arm)
+        .values
+        .iter()
+        .map(|(_, v)| v.clone())
+        .collect();
+    cells.extend([
+        a.kind.name().to_string(),
+        float(a.mpr),
+        a.intelligent.to_string(),
+    ]);
+    cells.join(",")
+}
+
+/// Name of the curve column of `curves.csv`: the follower's speed standard
+/// deviation over the window (open road) or the cross-vehicle speed
+/// standard deviation at a step (ring), each averaged over runs.
+pub fn curve_metric_name(plan: &Plan) -> &'static str {
+    if plan.is_ring() {
+        "speed_spread_mean"
+    } else {
+        "speed_std_mean"
+    }
 }
 
 fn estimate_columns(e: &Estimate) -> String {
@@ -75,23 +106,28 @@ fn estimate_columns(e: &Estimate) -> String {
 }
 
 /// Metric curves, one row per arm and point. Open road:
-/// `kind,mpr,intelligent,vehicle,mean,std_error,ci95_low,ci95_high,runs`
-/// where `mean` is the follower's speed standard deviation over the window
-/// averaged over runs; ring: `...,step,time,mean,...` where `mean` is the
-/// cross-vehicle speed standard deviation at that step averaged over runs.
+/// `[swept...,]kind,mpr,intelligent_vehicles,vehicle,speed_std_mean,
+/// std_error,ci95_low,ci95_high,runs` where `speed_std_mean` is the
+/// follower's speed standard deviation over the window averaged over runs;
+/// ring: `...,step,time,speed_spread_mean,...` where `speed_spread_mean` is
+/// the cross-vehicle speed standard deviation at that step averaged over
+/// runs. `std_error` and the CI are those of the mean.
 pub fn curves_csv(plan: &Plan, summaries: &[ArmSummary]) -> Vec<u8> {
     let mut out = String::new();
     let ring = plan.is_ring();
-    out.push_str(if ring {
-        "kind,mpr,intelligent,step,time,mean,std_error,ci95_low,ci95_high,runs\n"
-    } else {
-        "kind,mpr,intelligent,vehicle,mean,std_error,ci95_low,ci95_high,runs\n"
-    });
+    let _ = writeln!(
+        out,
+        "{},{},{},std_error,ci95_low,ci95_high,runs",
+        arm_header(plan),
+        if ring { "step,time" } else { "vehicle" },
+        curve_metric_name(plan)
+    );
     for (arm, s) in summaries.iter().enumerate() {
         let head = arm_columns(plan, arm);
+        let tau = plan.setting(arm).params.time_gap;
         for (p, e) in s.curve.iter().enumerate() {
             if ring {
-                let time = p as f64 * plan.params.time_gap;
+                let time = p as f64 * tau;
                 let _ = writeln!(out, "{head},{p},{time:?},{}", estimate_columns(e));
             } else {
                 let _ = writeln!(out, "{head},{},{}", p + 1, estimate_columns(e));
@@ -119,13 +155,15 @@ pub fn curve_mean_name(plan: &Plan) -> &'static str {
     }
 }
 
-/// Per-run table: `kind,mpr,intelligent,run,min_spacing,guard_activations,
-/// overlaps,stopped_fraction,<headline>,<curve mean>`, one row per arm and
-/// run (see [`RunResult::headline`] and [`RunResult::curve_mean`]).
-/// `first_run` is the index of `results[arm][0]` (non-zero for `stopgo run`).
+/// Per-run table: `[swept...,]kind,mpr,intelligent_vehicles,run,min_spacing,
+/// guard_activations,overlaps,stopped_fraction,<headline>,<curve mean>`,
+/// one row per arm and run (see [`RunResult::headline`] and
+/// [`RunResult::curve_mean`]). `first_run` is the index of
+/// `results[arm][0]` (non-zero for `stopgo run`).
 pub fn runs_csv(plan: &Plan, results: &[Vec<RunResult>], first_run: u64) -> Vec<u8> {
     let mut out = format!(
-        "kind,mpr,intelligent,run,min_spacing,guard_activations,overlaps,stopped_fraction,{},{}\n",
+        "{},run,min_spacing,guard_activations,overlaps,stopped_fraction,{},{}\n",
+        arm_header(plan),
         headline_name(plan),
         curve_mean_name(plan)
     );
@@ -141,7 +179,7 @@ pub fn runs_csv(plan: &Plan, results: &[Vec<RunResult>], first_run: u64) -> Vec<
                 res.overlaps,
                 float(res.stopped_fraction),
                 float(res.headline()),
-                float(res.curve_mean(plan))
+                float(res.curve_mean(plan, arm))
             );
         }
     }
@@ -228,13 +266,18 @@ pub fn metadata(plan: &Plan, command: &str) -> Result<serde_json::Value> {
     let arms: Vec<serde_json::Value> = plan
         .arms
         .iter()
-        .map(|a| {
-            serde_json::json!({
-                "label": a.label(plan.vehicles),
+        .enumerate()
+        .map(|(i, a)| {
+            let mut arm = serde_json::json!({
+                "label": plan.label(i),
                 "kind": a.kind.name(),
                 "mpr": a.mpr,
-                "intelligent": a.intelligent,
-            })
+                "intelligent_vehicles": a.intelligent,
+            });
+            for (k, v) in &plan.setting(i).values {
+                arm[*k] = v.clone().into();
+            }
+            arm
         })
         .collect();
     Ok(serde_json::json!({
@@ -252,6 +295,7 @@ pub fn metadata(plan: &Plan, command: &str) -> Result<serde_json::Value> {
         "time_gap": plan.params.time_gap,
         "vehicles": plan.vehicles,
         "arms": arms,
+        "swept_fields": plan.swept,
         "kernel_capacity": crate::plan::CAPACITY,
     }))
 }

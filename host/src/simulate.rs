@@ -38,9 +38,9 @@ impl RunResult {
     /// the headline: the mean speed std over all followers (open road), or
     /// the mean cross-vehicle speed std over the steps of the window
     /// `[warmup, horizon]` (ring). NaN when there is nothing to average.
-    pub fn curve_mean(&self, plan: &Plan) -> f64 {
+    pub fn curve_mean(&self, plan: &Plan, arm: usize) -> f64 {
         let values = if plan.is_ring() {
-            let first = usize::try_from(plan.warmup_steps).unwrap_or(usize::MAX);
+            let first = usize::try_from(plan.setting(arm).warmup_steps).unwrap_or(usize::MAX);
             self.curve.get(first..).unwrap_or(&[])
         } else {
             &self.curve[..]
@@ -82,6 +82,7 @@ pub fn simulate_in<F: FnMut(&HostSim)>(
     mut observe: F,
 ) -> Result<RunResult> {
     let config = plan.config(arm);
+    let setting = plan.setting(arm);
     let context = || format!("building run {run} of arm {arm}");
     let sim = match slot {
         Some(sim) => {
@@ -92,27 +93,29 @@ pub fn simulate_in<F: FnMut(&HostSim)>(
             HostSim::new(&config, plan.seed, run).with_context(context)?,
         )),
     };
-    if let Some(speed) = plan.leader_speed {
+    if let Some(speed) = setting.leader_speed {
         sim.set_leader_speed(speed)
             .context("setting leader_speed")?;
     }
     observe(sim);
     let curve = if plan.is_ring() {
-        let mut spread = Vec::with_capacity(plan.steps as usize + 1);
+        let mut spread = Vec::with_capacity(setting.steps as usize + 1);
         spread.push(sim.speed_spread());
-        for _ in 0..plan.steps {
+        for _ in 0..setting.steps {
             sim.step();
             observe(sim);
             spread.push(sim.speed_spread());
         }
         spread
     } else {
-        for _ in 0..plan.steps {
+        for _ in 0..setting.steps {
             sim.step();
             observe(sim);
         }
         let m = sim.metrics();
-        (0..plan.vehicles).map(|slot| m.speed_std(slot)).collect()
+        (0..setting.vehicles)
+            .map(|slot| m.speed_std(slot))
+            .collect()
     };
     let m = sim.metrics();
     Ok(RunResult {
@@ -156,7 +159,7 @@ impl VehicleTrack {
 
 /// Runs `run` of `arm` and records its whole trajectory.
 pub fn record(plan: &Plan, arm: usize, run: u64) -> Result<(RunResult, Trajectory)> {
-    let states = plan.steps as usize + 1;
+    let states = plan.setting(arm).steps as usize + 1;
     let open = !plan.is_ring();
     let mut traj = Trajectory {
         time: Vec::with_capacity(states),

@@ -207,7 +207,7 @@ fn run_index_k_is_run_k_of_the_batch() {
             &["mc", f, "--out", mc.to_str().unwrap(), "--threads", "2"],
         );
         let (header, batch_rows) = csv(&mc.join("runs.csv"));
-        assert_eq!(&header[..4], ["kind", "mpr", "intelligent", "run"]);
+        assert_eq!(&header[..4], ["kind", "mpr", "intelligent_vehicles", "run"]);
         for k in [0, 2] {
             let one = dir.path().join(format!("run-{name}-{k}"));
             ok(
@@ -263,9 +263,9 @@ fn mc_writes_curves_runs_plots_and_metadata() {
         [
             "kind",
             "mpr",
-            "intelligent",
+            "intelligent_vehicles",
             "vehicle",
-            "mean",
+            "speed_std_mean",
             "std_error",
             "ci95_low",
             "ci95_high",
@@ -286,7 +286,7 @@ fn mc_writes_curves_runs_plots_and_metadata() {
         [
             "kind",
             "mpr",
-            "intelligent",
+            "intelligent_vehicles",
             "run",
             "min_spacing",
             "guard_activations",

@@ -71,7 +71,7 @@ fn curves_and_runs_snapshot_open_road() {
     ];
     assert_eq!(
         String::from_utf8(curves_csv(&p, &summaries)).unwrap(),
-        "kind,mpr,intelligent,vehicle,mean,std_error,ci95_low,ci95_high,runs\n\
+        "kind,mpr,intelligent_vehicles,vehicle,speed_std_mean,std_error,ci95_low,ci95_high,runs\n\
          HV,0.0,0,1,0.25,0.125,0.0,0.5,2\n\
          HV,0.0,0,2,0.5,0.0625,0.375,0.625,2\n\
          FCAV,0.5,1,1,0.75,0.5,-0.25,1.75,2\n\
@@ -87,7 +87,7 @@ fn curves_and_runs_snapshot_open_road() {
     let results = vec![vec![run(1.5), run(2.5)], vec![run(0.75), run(f64::NAN)]];
     assert_eq!(
         String::from_utf8(runs_csv(&p, &results, 0)).unwrap(),
-        "kind,mpr,intelligent,run,min_spacing,guard_activations,overlaps,stopped_fraction,last_vehicle_speed_std,mean_vehicle_speed_std\n\
+        "kind,mpr,intelligent_vehicles,run,min_spacing,guard_activations,overlaps,stopped_fraction,last_vehicle_speed_std,mean_vehicle_speed_std\n\
          HV,0.0,0,0,17.25,3,0,0.125,1.5,1.0\n\
          HV,0.0,0,1,17.25,3,0,0.125,2.5,1.5\n\
          FCAV,0.5,1,0,17.25,3,0,0.125,0.75,0.625\n\
@@ -104,7 +104,7 @@ fn curves_snapshot_ring_and_run_offset() {
     }];
     assert_eq!(
         String::from_utf8(curves_csv(&p, &summaries)).unwrap(),
-        "kind,mpr,intelligent,step,time,mean,std_error,ci95_low,ci95_high,runs\n\
+        "kind,mpr,intelligent_vehicles,step,time,speed_spread_mean,std_error,ci95_low,ci95_high,runs\n\
          HV,0.0,0,0,0.0,0.0,,,,1\n\
          HV,0.0,0,1,1.5,0.2,,,,1\n"
     );
@@ -117,7 +117,7 @@ fn curves_snapshot_ring_and_run_offset() {
     }]];
     assert_eq!(
         String::from_utf8(runs_csv(&p, &results, 7)).unwrap(),
-        "kind,mpr,intelligent,run,min_spacing,guard_activations,overlaps,stopped_fraction,final_speed_spread,mean_speed_spread\n\
+        "kind,mpr,intelligent_vehicles,run,min_spacing,guard_activations,overlaps,stopped_fraction,final_speed_spread,mean_speed_spread\n\
          HV,0.0,0,7,25.0,0,2,0.0,0.2,0.1\n"
     );
 }

@@ -27,8 +27,10 @@ SCENARIOS = {
 
 FLOAT_COLUMNS = {
     "trajectories": ["time", "position", "speed"],
-    "curves": ["mean", "ci95_low", "ci95_high", "mpr"],
+    "curves": ["ci95_low", "ci95_high", "mpr"],
 }
+# The curves' mean column names its metric.
+CURVE_METRIC = {"open": "speed_std_mean", "ring": "speed_spread_mean"}
 # Arms of each scenario (kind, MPR): every kind at every MPR, HV once.
 ARMS = {"open": {("HV", 0.0), ("MAV", 0.25)}, "ring": {("FCAV", 0.1), ("FCAV", 0.2)}}
 
@@ -91,7 +93,8 @@ def test_mc_curves_and_runs_load(road, stopgo_exe, tmp_path):
     stopgo(stopgo_exe, "mc", str(scenario), "--out", str(out), "--threads", "2")
     curves = out / "curves.csv"
     frame, lazy = load_both(curves)
-    check_floats(curves, frame, lazy, FLOAT_COLUMNS["curves"])
+    metric = CURVE_METRIC[road]
+    check_floats(curves, frame, lazy, FLOAT_COLUMNS["curves"] + [metric])
     # One curve per arm, over followers (open road) or steps (ring).
     arms = frame.groupby(["kind", "mpr"]).size()
     assert set(arms.index) == ARMS[road], arms
@@ -101,7 +104,7 @@ def test_mc_curves_and_runs_load(road, stopgo_exe, tmp_path):
         check_floats(curves, frame, lazy, ["time"])
     points = 12 if road == "open" else int(45.0 / TAU) + 1
     assert set(arms) == {points}
-    assert (frame["ci95_low"] <= frame["mean"]).all() and (frame["mean"] <= frame["ci95_high"]).all()
+    assert (frame["ci95_low"] <= frame[metric]).all() and (frame[metric] <= frame["ci95_high"]).all()
     runs_frame, runs_lazy = load_both(out / "runs.csv")
     assert len(runs_frame) == 3 * len(ARMS[road])
     meta = json.loads((out / "metadata.json").read_text())
