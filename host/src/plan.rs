@@ -1083,4 +1083,184 @@ mod tests {
         assert_eq!(percent(0.125), "12.5");
         assert_eq!(percent(0.0), "0");
     }
+
+    #[test]
+    fn a_sweep_is_the_product_with_kinds_and_mprs_innermost() {
+        let p = plan(
+            "sigma = [0.1, 0.5]\nplacement = [\"even\", \"block\"]\nkinds = [\"HV\", \"MAV\"]\n\
+             mprs = [0.01, 0.02]\nvehicles = 200",
+        )
+        .unwrap();
+        assert_eq!(p.swept, ["placement", "sigma"]);
+        assert_eq!(p.settings.len(), 4);
+        assert_eq!(p.arms.len(), 4 * 3);
+        let labels: Vec<String> = (0..p.arms.len()).map(|a| p.label(a)).collect();
+        assert_eq!(labels[0], "placement=even sigma=0.1 all-HV");
+        assert_eq!(labels[2], "placement=even sigma=0.1 MAV 2%");
+        assert_eq!(labels[3], "placement=even sigma=0.5 all-HV");
+        assert_eq!(labels[11], "placement=block sigma=0.5 MAV 2%");
+        assert_eq!(p.file_label(11), "placement-block_sigma-0.5_MAV-2pct");
+        assert_eq!(p.setting(4).params.sigma, 0.5);
+        assert_eq!(p.setting(7).placement, PlacementKind::Block);
+        assert_eq!(p.vehicle_steps(), 12 * 800 * 200);
+    }
+
+    #[test]
+    fn kind_and_mpr_lists_are_the_kinds_and_mprs_of_each_setting() {
+        let listed =
+            plan("kind = [\"HV\", \"MAV\"]\nmpr = { from = 0.01, to = 0.02, steps = 2 }").unwrap();
+        let spelled = plan("kinds = [\"HV\", \"MAV\"]\nmprs = [0.01, 0.02]").unwrap();
+        assert_eq!(listed.arms, spelled.arms);
+        assert!(!listed.is_sweep());
+    }
+
+    #[test]
+    fn a_scenario_without_lists_is_one_setting_as_before() {
+        let p = plan("kinds = [\"HV\", \"AV\"]\nmpr = 0.02").unwrap();
+        assert_eq!(p.settings.len(), 1);
+        assert!(p.swept.is_empty() && p.settings[0].values.is_empty());
+        assert_eq!(p.label(1), "AV 2%");
+        assert_eq!(p.file_label(1), "AV-2pct");
+    }
+
+    #[test]
+    fn followers_keep_the_density_and_are_columns_when_their_lead_is_swept() {
+        let p = plan(
+            "road = \"ring\"\nring_length = { from = 2000.0, to = 8000.0, steps = 4 }\n\
+             vehicles = { follow = \"ring_length\", per = 30.0 }\nhorizon = 15\nwarmup = 0",
+        )
+        .unwrap();
+        assert_eq!(p.swept, ["ring_length", "vehicles"]);
+        let n: Vec<usize> = p.settings.iter().map(|s| s.vehicles).collect();
+        assert_eq!(n, [67, 133, 200, 267]);
+        assert_eq!(p.label(2), "ring_length=6000 vehicles=200 all-HV");
+        // A follower of a field that is not swept is a plain value.
+        let p = plan("warmup = { follow = \"horizon\", times = 0.25 }").unwrap();
+        assert!(p.swept.is_empty());
+        assert_eq!(p.warmup_steps, 200);
+        for (text, needle) in [
+            (
+                "vehicles = { follow = \"vehicles\", per = 2.0 }",
+                "not itself",
+            ),
+            (
+                "vehicles = { follow = \"kind\", per = 2.0 }",
+                "not kind or mpr",
+            ),
+            (
+                "vehicles = { follow = \"seed\", per = 2.0 }",
+                "another numeric",
+            ),
+            ("vehicles = { follow = \"horizon\", per = 0.0 }", "per != 0"),
+            (
+                "vehicles = { follow = \"horizon\" }",
+                "exactly one of per or times",
+            ),
+            (
+                "warmup = { follow = \"horizon\", times = 1.0 }\nhorizon = { follow = \"warmup\", times = 1.0 }",
+                "not a follower",
+            ),
+            (
+                "vehicles = { follow = \"leader_speed\", per = 1.0 }",
+                "no single number",
+            ),
+        ] {
+            let e = plan(text).unwrap_err().to_string();
+            assert!(e.contains(needle), "{text}: {e}");
+        }
+    }
+
+    #[test]
+    fn errors_name_the_arm() {
+        let e = plan("sigma = [0.25, -1.0]").unwrap_err().to_string();
+        assert!(e.starts_with("in the arm sigma = -1: sigma = -1"), "{e}");
+        let e = plan(
+            "road = \"ring\"\nring_length = [2500.0, 20.0]\nvehicles = 10\nhorizon = 15\nwarmup = 0",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.starts_with("in the arm ring_length = 20: ring_length = 20"),
+            "{e}"
+        );
+        let e = plan("vehicles = [100, 10]\nkind = \"MAV\"\nmpr = 0.02")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("in the arm vehicles = 10: mpr = 0.02 gives round(0.02 * 10) = 0 MAV"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn empty_arms_are_refused_and_explicit_zero_is_the_baseline() {
+        let e = plan("kind = \"MAV\"\nmpr = 0.001").unwrap_err().to_string();
+        assert!(
+            e.contains("mpr = 0.001 gives round(0.001 * 100) = 0 MAV among 100 vehicles")
+                && e.contains("at least 0.5 / vehicles = 0.005"),
+            "{e}"
+        );
+        let p = plan("kind = \"MAV\"\nmpr = 0").unwrap();
+        assert!(p.arms[0].is_baseline());
+    }
+
+    #[test]
+    fn the_arm_and_memory_limits_are_named() {
+        let e = plan("sigma = { from = 0.1, to = 1.0, steps = 100 }\nhorizon = { from = 15, to = 150, steps = 50 }")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("up to 5000 arms") && e.contains("at most 4096 arms"),
+            "{e}"
+        );
+        let e = plan(
+            "road = \"ring\"\nvehicles = 10\nring_length = 300\nhorizon = 1500000\nwarmup = 0\n\
+             sigma = [0.1, 0.2, 0.3, 0.4]\nruns = 1000",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.starts_with("runs = 1000 is invalid") && e.contains("MAX_BATCH_BYTES"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn positions_longer_than_vehicles_are_named() {
+        let list: Vec<String> = (1..=12).map(|i| i.to_string()).collect();
+        let e = plan(&format!(
+            "vehicles = 10\nkind = \"AV\"\nplacement = \"explicit\"\npositions = [{}]",
+            list.join(", ")
+        ))
+        .unwrap_err()
+        .to_string();
+        assert!(e.starts_with("positions lists 12 indices"), "{e}");
+    }
+
+    #[test]
+    fn large_mpr_lists_are_checked_in_linear_time() {
+        // 200,000 distinct MPRs: a pairwise check would take seconds; the set
+        // check finds the duplicate at the end.
+        let mut list: Vec<String> = (0..200_000)
+            .map(|i| format!("{}", i as f64 / 200_000.0))
+            .collect();
+        list.push("0.5".into());
+        let s = Scenario {
+            mprs: Some(list.iter().map(|m| Real(m.parse().unwrap())).collect()),
+            ..Scenario::default()
+        };
+        let e = validate_setting(&s, 0).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "mprs contains 0.5 twice: allowed is each MPR at most once"
+        );
+    }
+
+    #[test]
+    fn floats_in_messages_are_short() {
+        let e = plan("initial_spacing = 1e308\nhorizon = 1e308")
+            .unwrap_err()
+            .to_string();
+        assert!(e.len() < 300 && !e.contains("00000000000000000000"), "{e}");
+    }
 }
