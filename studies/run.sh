@@ -1,15 +1,27 @@
 #!/usr/bin/env bash
-# Runs every study of STUDIES.md (MODEL.md section 9) and summarises them.
+# Runs every study of STUDIES.md (docs/model.md §9) and summarises them.
 #
-#   studies/run.sh                 # build, run all studies, write studies/summary/
+#   studies/run.sh                 # build, run all studies, summary in out/studies/summary/
+#   studies/run.sh --update        # the same, and replace the committed studies/summary/
 #   THREADS=1 studies/run.sh       # worker threads per batch (default 2)
 #   SKIP_BUILD=1 studies/run.sh    # use the binary already built
 #
 # Builds the CLI in release into $CARGO_TARGET_DIR (default target/), runs each
-# studies/*.toml with `stopgo mc` into out/studies/<name>/ (a fresh folder every
-# time), then studies/summarize.py reads the CSVs, writes studies/summary/*.csv and
-# summary.md and prints the Markdown. Results do not depend on THREADS.
+# studies/*.toml sweep with `stopgo mc` into out/studies/<name>/ (a fresh folder every
+# time), then studies/summarize.py reads the CSVs, writes the summary tables (*.csv and
+# summary.md) and prints the Markdown. Nothing tracked by git changes unless --update is
+# given; then `git diff studies/summary` shows what moved. Results do not depend on
+# THREADS.
 set -euo pipefail
+
+update=""
+for arg in "$@"; do
+    case "$arg" in
+        --update) update=1 ;;
+        -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
+        *) echo "error: unknown argument $arg (allowed: --update)" >&2; exit 2 ;;
+    esac
+done
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -29,6 +41,8 @@ if ! git diff --quiet HEAD -- kernel host Cargo.toml Cargo.lock 2>/dev/null; the
 fi
 echo "stopgo at $revision$dirty; $threads thread(s)" >&2
 
+# A fresh results folder: stale folders of another layout would be read too.
+rm -rf out/studies
 mkdir -p out/studies
 log="out/studies/timings.tsv"
 printf 'study\tarms_x_runs\twall_seconds\n' > "$log"
@@ -50,5 +64,9 @@ total="$(awk "BEGIN { printf \"%.1f\", $end_all - $start_all }")"
 printf 'TOTAL\t-\t%s\n' "$total" >> "$log"
 echo "all studies: $total s wall" >&2
 
-python3 studies/summarize.py out/studies studies/summary \
+summary="out/studies/summary"
+if [ -n "$update" ]; then
+    summary="studies/summary"
+fi
+python3 studies/summarize.py out/studies "$summary" \
     --revision "$revision$dirty" --threads "$threads"

@@ -3,8 +3,11 @@
 
     python3 studies/summarize.py out/studies studies/summary [--revision REV] [--threads N]
 
-Reads out/studies/<name>/{metadata.json,runs.csv,curves.csv} for every study named
-<study>-<road>-<variant> (studies/*.toml), writes
+Reads out/studies/<name>/{metadata.json,runs.csv,curves.csv} for every study
+studies/<study>-<road>.toml, a sweep: each setting of its swept field (one column of
+runs.csv and curves.csv) is read as the study variant <study>-<road>-<variant>, e.g.
+sigma-ring-s0.10, placement-open-even, depth-ring-k3, pc-open-min, guard-ring-off (the
+names of the one-file-per-variant layout the sweeps replaced). It writes
 
     studies/summary/arms_open.csv    one row per (study file, arm): estimates with 95 % CI
     studies/summary/arms_ring.csv    (open road and ring have different curve points)
@@ -15,7 +18,7 @@ and prints the Markdown. Standard library only.
 
 Statistics. Per-arm estimates (mean, 95 % CI) are the CLI's own, read from curves.csv
 (Student's t over runs). Comparisons are paired: run k of every arm and of every study
-file sees the same noise (same seed, same N: MODEL.md section 4) and, with random
+file sees the same noise (same seed, same N: docs/model.md §4) and, with random
 placement, the same placement draw, so for a difference b - a we take the per-run
 differences d_k = b_k - a_k and give mean(d) +- t(0.975, n-1) sd(d)/sqrt(n). A ratio
 mean(b)/mean(a) gets the delta-method interval of a ratio estimator,
@@ -132,20 +135,53 @@ class Arm:
         return [float(r[col]) for r in self.runs]
 
 
+# How a swept field's value names the study variant, and its type in the scenario.
+VARIANT = {
+    "sigma": (lambda v: f"s{float(v):.2f}", float),
+    "placement": (str, str),
+    "anticipation_depth": (lambda v: f"k{int(v)}", int),
+    "group_aggregation": (str, str),
+    "guard": (lambda v: "on" if v in ("true", "exact", "conservative") else "off",
+              lambda v: v == "true" if v in ("true", "false") else v),
+}
+
+
+def column(row, *names):
+    """The first of `names` that the row has (columns renamed across versions)."""
+    for n in names:
+        if n in row:
+            return row[n]
+    raise KeyError(names)
+
+
 class Study:
-    def __init__(self, folder):
+    def __init__(self, folder, select=None):
+        """One study: a whole output folder, or with `select` = {field: value} the
+        rows of one setting of a sweep."""
         self.folder = folder
         with open(os.path.join(folder, "metadata.json")) as f:
             self.meta = json.load(f)
         self.name = self.meta["scenario_name"]
-        self.scenario = self.meta["scenario"]
+        self.scenario = dict(self.meta["scenario"])
+        select = select or {}
+        for field, value in select.items():
+            name, typed = VARIANT[field]
+            self.name += "-" + name(value)
+            self.scenario[field] = typed(value)
         self.ring = self.scenario["road"] == "ring"
         self.vehicles = self.meta["vehicles"]
         self.arms = {}
         order = []
+
+        def mine(row):
+            return all(row[k] == v for k, v in select.items())
+
         with open(os.path.join(folder, "runs.csv"), newline="") as f:
             for row in csv.DictReader(f):
-                arm = Arm(row["kind"], row["mpr"], row["intelligent"], self.vehicles)
+                if not mine(row):
+                    continue
+                arm = Arm(row["kind"], row["mpr"], column(row, "intelligent_vehicles", "intelligent"),
+                          self.vehicles)
                 if arm.key not in self.arms:
                     self.arms[arm.key] = arm
                     order.append(arm.key)
@@ -154,13 +190,16 @@ class Study:
         for arm in self.arms.values():
             idx = [int(r["run"]) for r in arm.runs]
             assert idx == list(range(len(idx))), f"{folder}: runs out of order"
-        point = "step" if self.ring else "vehicle"
         with open(os.path.join(folder, "curves.csv"), newline="") as f:
             for row in csv.DictReader(f):
-                key = Arm(row["kind"], row["mpr"], row["intelligent"], self.vehicles).key
+                if not mine(row):
+                    continue
+                key = Arm(row["kind"], row["mpr"], column(row, "intelligent_vehicles", "intelligent"),
+                          self.vehicles).key
                 p = float(row["time"]) if self.ring else int(row["vehicle"])
-                self.arms[key].curve[p] = tuple(
-                    float(row[c]) for c in ("mean", "std_error", "ci95_low", "ci95_high")
+                mean = column(row, "speed_spread_mean", "speed_std_mean", "mean")
+                self.arms[key].curve[p] = (float(mean),) + tuple(
+                    float(row[c]) for c in ("std_error", "ci95_low", "ci95_high")
                 ) + (int(row["runs"]),)
 
     def arm(self, kind, mpr=None):
@@ -169,13 +208,27 @@ class Study:
         return self.arms[(kind, float(mpr))]
 
 
+def settings(folder):
+    """The swept fields' value combinations of a sweep's output, in file order."""
+    with open(os.path.join(folder, "metadata.json")) as f:
+        swept = json.load(f).get("swept_fields") or []
+    seen = []
+    with open(os.path.join(folder, "runs.csv"), newline="") as f:
+        for row in csv.DictReader(f):
+            combo = {k: row[k] for k in swept}
+            if combo not in seen:
+                seen.append(combo)
+    return seen
+
+
 def load_all(root):
     studies = {}
     for entry in sorted(os.listdir(root)):
         folder = os.path.join(root, entry)
         if os.path.isfile(os.path.join(folder, "metadata.json")):
-            s = Study(folder)
-            studies[s.name] = s
+            for select in settings(folder):
+                s = Study(folder, select)
+                studies[s.name] = s
     return studies
 
 

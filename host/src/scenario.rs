@@ -1,7 +1,7 @@
 //! Scenario files: the raw, user-facing description of a simulation or batch.
 //!
 //! A [`Scenario`] is what a TOML file (or an embedded preset) says, field by
-//! field, with every default taken from MODEL.md. It is deliberately loose
+//! field, with every default taken from docs/model.md. It is deliberately loose
 //! (integers are `i64`, road-specific fields are optional) so that a bad
 //! value reaches [`crate::plan`] and is refused there with a message that
 //! names the field, the value and the allowed range, instead of failing
@@ -30,7 +30,7 @@ pub enum RoadKind {
     Ring,
 }
 
-/// Where the intelligent vehicles go (MODEL.md section 6).
+/// Where the intelligent vehicles go (docs/model.md §6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum PlacementKind {
@@ -715,13 +715,13 @@ pub struct Scenario {
     pub leader_speed: Option<Param<Real>>,
 }
 
-/// Default horizon, s (MODEL.md leaves it open): 800 steps, enough for the
+/// Default horizon, s (the paper leaves it open: docs/model.md §8): 800 steps, enough for the
 /// 100-follower platoon's speed fluctuations to become stationary after the
 /// warm-up (follower `n` is stationary after `n` steps).
 pub const DEFAULT_HORIZON: f64 = 1200.0;
 /// Default warm-up, s: 200 steps, twice the default platoon length.
 pub const DEFAULT_WARMUP: f64 = 300.0;
-/// Default ring length, m (experiment 5 of MODEL.md section 8).
+/// Default ring length, m (experiment 5 of docs/model.md §8).
 pub const DEFAULT_RING_LENGTH: f64 = 2500.0;
 
 impl Default for Scenario {
@@ -807,7 +807,7 @@ pub const FIELDS: &[FieldSpec] = &[
     FieldSpec {
         key: "ring_length",
         sweep: true,
-        doc: "Ring length L in m (ring only). Default 2500.0 (MODEL.md experiment 5).",
+        doc: "Ring length L in m (ring only). Default 2500.0 (docs/model.md §8, experiment 5).",
         example: "2500.0",
     },
     FieldSpec {
