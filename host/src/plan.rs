@@ -48,8 +48,6 @@ pub const MAX_BATCH_BYTES: u64 = 4 << 30;
 /// rows, a curve and figure series, so a larger sweep is better split into
 /// several files.
 pub const MAX_ARMS: usize = 4096;
-/// Relative tolerance of "a whole multiple of `time_gap`".
-pub const STEP_TOLERANCE: f64 = 1e-9;
 
 /// One arm of a batch: an intelligent kind at an MPR in one setting of the
 /// swept fields. Every arm sees the same noise for the same run index
@@ -300,24 +298,13 @@ fn real_field(field: &str, value: f64, ok: bool, allowed: &str) -> Result<f64, I
 }
 
 /// `value / tau` as a whole number of steps, or an error naming `field`.
+/// Zero is zero steps (no warm-up); any other value must be at least one
+/// step, by the kernel's [`stopgo_kernel::whole_steps`].
 fn whole_steps(field: &str, value: f64, tau: f64) -> Result<u64, InputError> {
-    let steps = (value / tau).round();
-    let exact = (steps * tau - value).abs() <= STEP_TOLERANCE * value.abs().max(tau);
-    if !exact {
-        let below = (value / tau).floor() * tau;
-        return Err(InputError::field(
-            field,
-            short(value),
-            format_args!(
-                "a whole multiple of time_gap = {} s, so that each run is a whole number of \
-                 steps (nearest: {} or {})",
-                short(tau),
-                short(below),
-                short(below + tau)
-            ),
-        ));
+    if value == 0.0 {
+        return Ok(0);
     }
-    if steps > MAX_STEPS as f64 {
+    if value / tau > MAX_STEPS as f64 + 0.5 {
         return Err(InputError::field(
             field,
             short(value),
@@ -327,7 +314,23 @@ fn whole_steps(field: &str, value: f64, tau: f64) -> Result<u64, InputError> {
             ),
         ));
     }
-    Ok(steps as u64)
+    stopgo_kernel::whole_steps(value, tau).ok_or_else(|| {
+        let below = (value / tau).floor() * tau;
+        let nearest = if below < tau {
+            format!("at least one step: {}", short(tau))
+        } else {
+            format!("nearest: {} or {}", short(below), short(below + tau))
+        };
+        InputError::field(
+            field,
+            short(value),
+            format_args!(
+                "a whole multiple of time_gap = {} s, so that each run is a whole number of \
+                 steps ({nearest})",
+                short(tau)
+            ),
+        )
+    })
 }
 
 /// One field's single value in a setting (the sweep expansion leaves one).
@@ -1065,6 +1068,34 @@ mod tests {
             "{e}"
         );
         assert_eq!(plan("horizon = 100.5\nwarmup = 0").unwrap().steps, 67);
+    }
+
+    #[test]
+    fn a_run_has_at_least_one_step() {
+        for (text, field) in [
+            ("horizon = 1e-10\nwarmup = 0", "horizon = "),
+            (
+                "time_gap = 1e308\nhorizon = 15\nwarmup = 0",
+                "time_gap = 1e308 ",
+            ),
+            (
+                "time_gap = 2e12\nhorizon = 1200\nwarmup = 0",
+                "time_gap = 2e12 ",
+            ),
+            ("time_gap = 10\nhorizon = 5\nwarmup = 0", "horizon = 5 "),
+            (
+                "initial_spacing = 1e308\nvehicles = 5",
+                "initial_spacing = 1e308 ",
+            ),
+            ("horizon = 1.4\nwarmup = 0", "horizon = 1.4"),
+            ("horizon = 15\nwarmup = 1e-10", "warmup = "),
+        ] {
+            let e = plan(text).unwrap_err().to_string();
+            assert!(e.starts_with(field) && e.contains("allowed"), "{text}: {e}");
+        }
+        let e = plan("horizon = 1e-10\nwarmup = 0").unwrap_err().to_string();
+        assert!(e.contains("at least one step"), "{e}");
+        assert_eq!(plan("horizon = 1.5\nwarmup = 0").unwrap().steps, 1);
     }
 
     #[test]
