@@ -15,6 +15,9 @@ use stopgo_host::scenario::Scenario;
 
 const RUNS: &str = "2";
 
+/// A sweep's plan with the header and rows of its `runs.csv`.
+type Batch = (Plan, Vec<String>, Vec<Vec<String>>);
+
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
@@ -56,12 +59,12 @@ fn every_sweep_arm_is_bit_for_bit_the_file_it_replaced() {
     old_files.sort();
     assert_eq!(old_files.len(), 26, "the 26 files STUDIES.md was run from");
 
-    let mut sweeps: BTreeMap<String, (Plan, Vec<String>, Vec<Vec<String>>)> = BTreeMap::new();
+    let mut sweeps: BTreeMap<String, Batch> = BTreeMap::new();
     let mut matched: BTreeMap<String, usize> = BTreeMap::new();
     for old in &old_files {
         let stem = old.file_stem().unwrap().to_str().unwrap().to_string();
         // `sigma-ring-s0.10` was replaced by `studies/sigma-ring.toml`.
-        let sweep_name = stem.rsplitn(2, '-').nth(1).unwrap().to_string();
+        let sweep_name = stem.rsplit_once('-').unwrap().0.to_string();
         let entry = sweeps.entry(sweep_name.clone()).or_insert_with(|| {
             let p = plan(&root().join(format!("studies/{sweep_name}.toml")));
             let (h, r) = rows(&p);
