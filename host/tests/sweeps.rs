@@ -240,3 +240,44 @@ fn bad_sweeps_exit_2_naming_the_field_or_the_arm() {
         "{stderr}"
     );
 }
+
+/// A sweep whose arms have curves of different lengths (the open road's
+/// curve has one point per follower) shards and merges into the bytes of
+/// one `mc`: the checkpoint pads the shorter curves and the merge cuts them
+/// back.
+#[test]
+fn a_sweep_with_curves_of_different_lengths_shards_and_merges_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = scenario(
+        dir.path(),
+        "lengths",
+        "vehicles = [5, 12]\nkinds = [\"HV\", \"AV\"]\nmpr = 0.2\nhorizon = 30\nwarmup = 15\nruns = 3\n",
+    );
+    let f = file.to_str().unwrap();
+    let whole = dir.path().join("whole");
+    ok(dir.path(), &["mc", f, "--out", whole.to_str().unwrap()]);
+    let (_, rows) = csv(&whole.join("curves.csv"));
+    let points = |n: &str| rows.iter().filter(|r| r[0] == n).count();
+    assert_eq!((points("5"), points("12")), (2 * 5, 2 * 12));
+    let mut shards = Vec::new();
+    for i in 0..3 {
+        let out = dir.path().join(format!("shard{i}"));
+        ok(
+            dir.path(),
+            &[
+                "mc",
+                f,
+                "--shard",
+                &format!("{i}/3"),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        );
+        shards.push(out);
+    }
+    let merged = dir.path().join("merged");
+    let mut args = vec!["merge", "--out", merged.to_str().unwrap()];
+    args.extend(shards.iter().map(|p| p.to_str().unwrap()));
+    ok(dir.path(), &args);
+    common::assert_same_results(&whole, &merged);
+}
