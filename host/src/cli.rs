@@ -51,15 +51,19 @@ pub enum Command {
     /// Writes trajectories.csv (time,vehicle,kind,position,speed), space_time.png/.svg
     /// coloured by speed with intelligent vehicles drawn on top, on the ring also
     /// space_time_by_kind and speed_over_time, plus runs.csv, curves.csv and
-    /// metadata.json. With several kinds or MPRs, one set of files per arm.
+    /// metadata.json. An arm is one combination of the scenario's listed values (a
+    /// kind, an MPR and any swept field, such as sigma = [0.1, 0.5]); with several
+    /// arms, one set of files per arm, named by its values.
     Run(RunArgs),
     /// A Monte Carlo batch in parallel: metric curves with 95 % CI, per-run table, plots.
     ///
     /// Writes curves.csv (open road: each follower's speed std over the window; ring:
     /// cross-vehicle speed std at each step; mean, standard error and 95 % CI over runs),
     /// runs.csv (min spacing, guard activations, overlaps, stopped fraction, headline),
-    /// curves.png/.svg and metadata.json. Interrupted batches keep a checkpoint;
-    /// --resume finishes them with bit-identical output.
+    /// curves.png/.svg and metadata.json, for every arm: every kind at every MPR in every
+    /// combination of the swept fields (a list such as sigma = [0.1, 0.5] or a range
+    /// { from, to, steps }), each with one column per swept field. Interrupted batches
+    /// keep a checkpoint; --resume finishes them with bit-identical output.
     Mc(McArgs),
     /// Reproduces every experiment of MODEL.md section 8 into one folder.
     ///
