@@ -303,8 +303,8 @@ impl Parameters {
                 free_flow_speed: self.real(Param::FreeFlowSpeed),
                 jam_spacing: self.real(Param::JamSpacing),
                 time_gap: self.real(Param::TimeGap),
-                sigma: self.real(Param::Sigma),
-                guard: self.boolean(Param::Guard),
+                sigma: stopgo_kernel::Sigma::constant(self.real(Param::Sigma)),
+                guard: stopgo_kernel::GuardMode::from_bool(self.boolean(Param::Guard)),
                 min_spacing: self.real(Param::MinSpacing),
                 anticipation_depth,
                 group_aggregation: match self.integer(Param::GroupAggregation) {
@@ -630,7 +630,7 @@ fn read_output(sim: &FmuSim, output: Output) -> Value {
     }
 }
 
-/// Element `vehicle` (MODEL.md numbering) of a per-vehicle array.
+/// Element `vehicle` (docs/model.md §1 numbering) of a per-vehicle array.
 fn read_vehicle(sim: &FmuSim, quantity: VehicleQuantity, vehicle: usize) -> Value {
     let open = matches!(sim.road(), Road::Open { .. });
     // Kernel slot i is follower i + 1 on the open road, vehicle i on the ring.

@@ -22,7 +22,7 @@ use stopgo_kernel::{Field, Params, VehicleKind};
 /// the ring); the kernel instance is `Sim<CAPACITY>`.
 pub const CAPACITY: usize = 400;
 
-/// Vehicle numbers of the per-vehicle arrays: `0..=CAPACITY` (MODEL.md
+/// Vehicle numbers of the per-vehicle arrays: `0..=CAPACITY` (docs/model.md §1
 /// numbering: on the open road 0 is the leader and followers are `1..=N`; on
 /// the ring vehicles are `0..N`).
 pub const VEHICLE_SLOTS: usize = CAPACITY + 1;
@@ -75,7 +75,7 @@ pub const KIND_TYPE: EnumerationType = EnumerationType {
     ],
 };
 
-/// Placement of the intelligent vehicles (MODEL.md section 6).
+/// Placement of the intelligent vehicles (docs/model.md §6).
 pub const PLACEMENT_TYPE: EnumerationType = EnumerationType {
     name: "Placement",
     items: &[
@@ -258,7 +258,7 @@ impl Value {
     }
 }
 
-/// The parameters, one per scenario field of MODEL.md.
+/// The parameters, one per scenario field of docs/model.md.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Param {
     /// Open road or ring.
@@ -566,7 +566,7 @@ fn build_table() -> Vec<Variable> {
             P::Sigma,
             Field::Sigma.name(),
             real,
-            Value::Real(d.sigma),
+            Value::Real(d.sigma.points()[0].1),
             Some("m/s"),
             "perception noise intensity sigma of the noisy kinds",
         ),
@@ -599,7 +599,7 @@ fn build_table() -> Vec<Variable> {
             P::Guard,
             "guard",
             T::Boolean,
-            Value::Boolean(d.guard),
+            Value::Boolean(d.guard != stopgo_kernel::GuardMode::Off),
             None,
             "collision guard on (speeds capped at (s - min_spacing)/tau, each cap counted) or \
              off (literal formulas, overlaps counted)",

@@ -65,7 +65,7 @@ pub enum Command {
     /// { from, to, steps }), each with one column per swept field. Interrupted batches
     /// keep a checkpoint; --resume finishes them with bit-identical output.
     Mc(McArgs),
-    /// Reproduces every experiment of MODEL.md section 8 into one folder.
+    /// Reproduces every experiment of docs/model.md §8 into one folder.
     ///
     /// Each figure as PNG and SVG with its CSV, and summary.md / summary.csv with the
     /// headline numbers.
@@ -638,6 +638,7 @@ fn cmd_mc(args: &McArgs) -> Result<()> {
         ck.finish()?;
     }
     print_headlines(&plan, &summaries);
+    print_waves(&plan, &outcome.results);
     println!(
         "{} runs in {:.2} s on {threads} thread(s); wrote {}",
         plan.arms.len() as u64 * plan.runs,
@@ -740,6 +741,19 @@ pub fn command_line_batch<'a>(
         resume_hint,
         label: &plan.scenario.name,
         ..BatchOptions::default()
+    }
+}
+
+/// Prints each arm's wave speed beside Newell's and Sugiyama's (km/h), for
+/// the arms where any run had a wave to measure.
+pub fn print_waves(plan: &Plan, results: &[Vec<RunResult>]) {
+    for (arm, w) in crate::stats::wave_summaries(plan, results)
+        .iter()
+        .enumerate()
+    {
+        if w.runs_with_wave > 0 {
+            println!("{:<12} {}", plan.label(arm), w.text());
+        }
     }
 }
 

@@ -310,6 +310,7 @@ pub fn cmd_merge(args: &MergeArgs) -> Result<()> {
     });
     write_metadata(&dir, &meta)?;
     print_headlines(&plan, &summaries);
+    crate::cli::print_waves(&plan, &outcome.results);
     println!(
         "merged {} shard(s) of batch {:016x}: {} runs; wrote {}",
         dirs.len(),

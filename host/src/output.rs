@@ -260,13 +260,15 @@ pub fn curve_mean_name(plan: &Plan) -> &'static str {
 }
 
 /// Per-run table: `[swept...,]kind,mpr,intelligent_vehicles,run,min_spacing,
-/// guard_activations,overlaps,stopped_fraction,<headline>,<curve mean>`,
-/// one row per arm and run (see [`RunResult::headline`] and
-/// [`RunResult::curve_mean`]). `first_run` is the index of
+/// guard_activations,guard_fallbacks,overlaps,stopped_fraction,<headline>,
+/// <curve mean>,wave_speed_kmh`, one row per arm and run (see
+/// [`RunResult::headline`] and [`RunResult::curve_mean`]; the wave speed is
+/// empty where the run had no wave to measure). `first_run` is the index of
 /// `results[arm][0]` (non-zero for `stopgo run`).
 pub fn runs_csv(plan: &Plan, results: &[Vec<RunResult>], first_run: u64) -> Vec<u8> {
     let mut out = format!(
-        "{},run,min_spacing,guard_activations,overlaps,stopped_fraction,{},{}\n",
+        "{},run,min_spacing,guard_activations,guard_fallbacks,overlaps,stopped_fraction,{},{},\
+         wave_speed_kmh\n",
         arm_header(plan),
         headline_name(plan),
         curve_mean_name(plan)
@@ -276,14 +278,19 @@ pub fn runs_csv(plan: &Plan, results: &[Vec<RunResult>], first_run: u64) -> Vec<
         for (r, res) in runs.iter().enumerate() {
             let _ = writeln!(
                 out,
-                "{head},{},{},{},{},{},{},{}",
+                "{head},{},{},{},{},{},{},{},{},{}",
                 first_run + r as u64,
                 float(res.min_spacing),
                 res.guard_activations,
+                res.guard_fallbacks,
                 res.overlaps,
                 float(res.stopped_fraction),
                 float(res.headline()),
-                float(res.curve_mean(plan, arm))
+                float(res.curve_mean(plan, arm)),
+                float(
+                    res.wave_speed
+                        .map_or(f64::NAN, |v| v * crate::stats::KMH_PER_MS)
+                )
             );
         }
     }

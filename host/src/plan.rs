@@ -29,8 +29,8 @@ use crate::scenario::{
 use anyhow::Result;
 use std::collections::HashSet;
 use stopgo_kernel::{
-    Config, Fleet, GroupAggregation, MAX_ANTICIPATION_DEPTH, Params, Placement, Road, VehicleKind,
-    check_leader_speed,
+    Config, Fleet, GroupAggregation, MAX_ANTICIPATION_DEPTH, Params, Placement, Road, Sigma,
+    VehicleKind, check_leader_speed,
 };
 
 /// Vehicle capacity of the host's kernel instances.
@@ -797,7 +797,7 @@ fn validate_setting(s: &Scenario, index: usize) -> Result<(Setting, Vec<Arm>), I
         jam_spacing: one(&s.jam_spacing, "jam_spacing")?.0,
         time_gap: one(&s.time_gap, "time_gap")?.0,
         sigma: sigma_param(&one(&s.sigma, "sigma")?)?,
-        guard: one(&s.guard, "guard")?,
+        guard: one(&s.guard, "guard")?.mode(),
         min_spacing: one(&s.min_spacing, "min_spacing")?.0,
         anticipation_depth: depth as usize,
         group_aggregation: match one(&s.group_aggregation, "group_aggregation")? {
@@ -949,15 +949,19 @@ fn validate_setting(s: &Scenario, index: usize) -> Result<(Setting, Vec<Arm>), I
     Ok((setting, arms))
 }
 
-/// The kernel's noise intensity for a scenario's sigma.
-fn sigma_param(sigma: &SigmaValue) -> Result<f64, InputError> {
+/// The kernel's noise intensity for a scenario's sigma: a constant, or a
+/// table that the kernel checks point by point in `Config::validate`.
+fn sigma_param(sigma: &SigmaValue) -> Result<Sigma, InputError> {
     match sigma {
-        SigmaValue::Constant(Real(s)) => Ok(*s),
-        SigmaValue::Table(_) => Err(InputError::new(format!(
-            "sigma = {} is invalid: allowed is one number (this kernel has no sigma(v) table \
-             yet)",
-            echo(&sigma.text())
-        ))),
+        SigmaValue::Constant(Real(s)) => Ok(Sigma::constant(*s)),
+        SigmaValue::Table(points) => Sigma::table(points).map_err(|e| {
+            InputError::new(format!(
+                "sigma = {} is invalid: {} (a table of [speed, sigma] points, at most {})",
+                echo(&sigma.text()),
+                echo(&e.to_string()),
+                stopgo_kernel::MAX_SIGMA_POINTS
+            ))
+        }),
     }
 }
 
@@ -1131,7 +1135,7 @@ mod tests {
         assert_eq!(labels[3], "placement=even sigma=0.5 all-HV");
         assert_eq!(labels[11], "placement=block sigma=0.5 MAV 2%");
         assert_eq!(p.file_label(11), "placement-block_sigma-0.5_MAV-2pct");
-        assert_eq!(p.setting(4).params.sigma, 0.5);
+        assert_eq!(p.setting(4).params.sigma, Sigma::constant(0.5));
         assert_eq!(p.setting(7).placement, PlacementKind::Block);
         assert_eq!(p.vehicle_steps(), 12 * 800 * 200);
     }

@@ -17,7 +17,7 @@ use anyhow::{Context, Result};
 use serde::de::{self, DeserializeOwned, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt::{self, Write as _};
-use stopgo_kernel::VehicleKind;
+use stopgo_kernel::{GuardMode, VehicleKind};
 
 /// Open road behind an exogenous leader, or a ring.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -255,9 +255,72 @@ impl ParamValue for i64 {
     }
 }
 
-impl ParamValue for bool {
+/// The collision guard's mode (docs/model.md §2.1): `"exact"`,
+/// `"conservative"` or `"off"`, or the old boolean (`true` = exact, `false`
+/// = off), kept as written so that a file reads back the same.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GuardSetting {
+    /// `guard = true` or `false`.
+    Bool(bool),
+    /// `guard = "exact"` and so on.
+    Mode(GuardMode),
+}
+
+impl GuardSetting {
+    /// The kernel's mode.
+    pub fn mode(self) -> GuardMode {
+        match self {
+            GuardSetting::Bool(b) => GuardMode::from_bool(b),
+            GuardSetting::Mode(m) => m,
+        }
+    }
+}
+
+impl Serialize for GuardSetting {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            GuardSetting::Bool(b) => s.serialize_bool(*b),
+            GuardSetting::Mode(m) => s.serialize_str(m.name()),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for GuardSetting {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = GuardSetting;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(GUARD_ALLOWED)
+            }
+            fn visit_bool<E: de::Error>(self, v: bool) -> Result<GuardSetting, E> {
+                Ok(GuardSetting::Bool(v))
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<GuardSetting, E> {
+                GuardMode::from_name(v)
+                    .map(GuardSetting::Mode)
+                    .ok_or_else(|| {
+                        E::custom(format!(
+                            "guard `{}` is invalid: allowed is {GUARD_ALLOWED}",
+                            echo(v)
+                        ))
+                    })
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// What `guard` accepts, for messages.
+pub const GUARD_ALLOWED: &str =
+    "\"exact\", \"conservative\", \"off\", true (= exact) or false (= off)";
+
+impl ParamValue for GuardSetting {
     fn text(&self) -> String {
-        self.to_string()
+        match self {
+            GuardSetting::Bool(b) => b.to_string(),
+            GuardSetting::Mode(m) => m.name().to_string(),
+        }
     }
 }
 
@@ -699,7 +762,7 @@ pub struct Scenario {
     /// Time gap `tau`, s (also the step).
     pub time_gap: Param<Real>,
     /// Whether the collision guard is on.
-    pub guard: Param<bool>,
+    pub guard: Param<GuardSetting>,
     /// Guard distance `l_min`, m.
     pub min_spacing: Param<Real>,
     /// Simulated time, s: a whole multiple of `time_gap`.
@@ -742,11 +805,13 @@ impl Default for Scenario {
             positions: None,
             anticipation_depth: Param::One(p.anticipation_depth as i64),
             group_aggregation: Param::One(Aggregation::Mean),
-            sigma: Param::One(SigmaValue::Constant(Real(p.sigma))),
+            sigma: Param::One(SigmaValue::Constant(Real(
+                p.sigma.constant_value().unwrap_or(0.25),
+            ))),
             free_flow_speed: Param::One(Real(p.free_flow_speed)),
             jam_spacing: Param::One(Real(p.jam_spacing)),
             time_gap: Param::One(Real(p.time_gap)),
-            guard: Param::One(p.guard),
+            guard: Param::One(GuardSetting::Mode(p.guard)),
             min_spacing: Param::One(Real(p.min_spacing)),
             horizon: Param::One(Real(DEFAULT_HORIZON)),
             warmup: Param::One(Real(DEFAULT_WARMUP)),
@@ -867,7 +932,7 @@ pub const FIELDS: &[FieldSpec] = &[
     FieldSpec {
         key: "sigma",
         sweep: true,
-        doc: "Noise intensity sigma of noisy kinds (HV, PCV, FCV), m/s, >= 0. Default 0.25.",
+        doc: "Noise intensity of noisy kinds (HV, PCV, FCV), m/s: a number >= 0, or a table [[speed, sigma], ...] of 1 to 16 points with strictly increasing speeds, interpolated at each vehicle's speed and constant beyond the ends (docs/model.md §2.2). Default 0.25.",
         example: "",
     },
     FieldSpec {
@@ -891,7 +956,7 @@ pub const FIELDS: &[FieldSpec] = &[
     FieldSpec {
         key: "guard",
         sweep: true,
-        doc: "Collision guard v <= (s - min_spacing) / tau; activations are counted. Default true.",
+        doc: "Collision guard (docs/model.md §2.1): \"exact\" (the least cap that keeps every spacing >= min_spacing, using the leader's new speed), \"conservative\" (cap against where the leader was) or \"off\" (literal formulas, overlaps counted); true = exact, false = off. Activations and fallbacks are counted. Default \"exact\".",
         example: "",
     },
     FieldSpec {
@@ -1325,5 +1390,41 @@ mod tests {
         let big = "a".repeat(MAX_SCENARIO_BYTES + 1);
         let e = format!("{:#}", Scenario::from_toml(&big, "t").unwrap_err());
         assert!(e.contains("at most 1048576 bytes"), "{e}");
+    }
+
+    #[test]
+    fn guard_takes_modes_and_the_old_boolean_and_sweeps() {
+        let mode = |text: &str| {
+            let s = Scenario::from_toml(text, "t").unwrap();
+            s.guard.one().map(|g| g.mode())
+        };
+        assert_eq!(mode("guard = true"), Some(GuardMode::Exact));
+        assert_eq!(mode("guard = false"), Some(GuardMode::Off));
+        assert_eq!(
+            mode("guard = \"Conservative\""),
+            Some(GuardMode::Conservative)
+        );
+        assert_eq!(mode(""), Some(GuardMode::Exact));
+        let s = Scenario::from_toml("guard = [\"exact\", \"conservative\", false]", "t").unwrap();
+        let points = s
+            .param("guard")
+            .unwrap()
+            .points("guard", 10)
+            .unwrap()
+            .unwrap();
+        let texts: Vec<&str> = points.iter().map(|(_, t)| t.as_str()).collect();
+        assert_eq!(texts, ["exact", "conservative", "false"]);
+        // Written as given, so a file reads back the same.
+        let shown = Scenario::from_toml("guard = true", "t")
+            .unwrap()
+            .to_commented_toml()
+            .unwrap();
+        assert!(shown.contains("\nguard = true\n"), "{shown}");
+        let e = Scenario::from_toml("guard = \"sideways\"", "t").unwrap_err();
+        let e = format!("{e:#}");
+        assert!(
+            e.contains("guard `sideways` is invalid") && e.contains("conservative"),
+            "{e}"
+        );
     }
 }

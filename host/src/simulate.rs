@@ -21,6 +21,12 @@ pub struct RunResult {
     pub overlaps: u64,
     /// Fraction of vehicle-steps that ended at speed exactly 0.
     pub stopped_fraction: f64,
+    /// Steps in which the exact guard found no anchor on the ring and fell
+    /// back to the conservative cap (docs/model.md §2.1).
+    pub guard_fallbacks: u64,
+    /// The run's wave speed, m/s relative to the road (negative: upstream);
+    /// `None` when the run had no wave to measure (docs/model.md §7.1).
+    pub wave_speed: Option<f64>,
     /// The run's metric curve. Open road: each follower's speed standard
     /// deviation over the window, followers 1..=N. Ring: the cross-vehicle
     /// speed standard deviation at steps 0..=steps.
@@ -123,6 +129,8 @@ pub fn simulate_in<F: FnMut(&HostSim)>(
         guard_activations: m.guard_activations(),
         overlaps: m.overlaps(),
         stopped_fraction: m.stopped_fraction(),
+        guard_fallbacks: m.guard_fallbacks(),
+        wave_speed: m.wave_speed(),
         curve,
     })
 }
@@ -132,7 +140,7 @@ pub fn simulate_in<F: FnMut(&HostSim)>(
 pub struct Trajectory {
     /// Time of each recorded state, s (`steps * tau`).
     pub time: Vec<f64>,
-    /// One track per vehicle, in MODEL.md numbering (open road: the leader
+    /// One track per vehicle, in docs/model.md §1 numbering (open road: the leader
     /// first as vehicle 0, then followers 1..=N; ring: 0..N-1).
     pub vehicles: Vec<VehicleTrack>,
 }
@@ -140,7 +148,7 @@ pub struct Trajectory {
 /// One vehicle of a [`Trajectory`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct VehicleTrack {
-    /// MODEL.md vehicle number.
+    /// docs/model.md §1 vehicle number.
     pub index: usize,
     /// The vehicle's kind; `None` for the open road's exogenous leader.
     pub kind: Option<VehicleKind>,

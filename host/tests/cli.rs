@@ -85,7 +85,7 @@ fn scenarios_lists_every_preset_and_show_round_trips() {
     );
 }
 
-/// The trajectories CSV holds exactly the kernel's bits, in MODEL.md numbering.
+/// The trajectories CSV holds exactly the kernel's bits, in docs/model.md §1 numbering.
 #[test]
 fn run_writes_kernel_trajectories_bit_exactly() {
     let dir = tempfile::tempdir().unwrap();
@@ -290,14 +290,16 @@ fn mc_writes_curves_runs_plots_and_metadata() {
             "run",
             "min_spacing",
             "guard_activations",
+            "guard_fallbacks",
             "overlaps",
             "stopped_fraction",
             "last_vehicle_speed_std",
-            "mean_vehicle_speed_std"
+            "mean_vehicle_speed_std",
+            "wave_speed_kmh"
         ]
     );
     assert_eq!(runs.len(), 3 * 6);
-    for column in [1, 4, 7, 8, 9] {
+    for column in [1, 4, 8, 9, 10] {
         assert_float_column(&runs, column);
     }
     // The per-run platoon average agrees with the curves: the mean over runs
@@ -308,7 +310,7 @@ fn mc_writes_curves_runs_plots_and_metadata() {
         let from_runs = mean(
             runs.iter()
                 .filter(|r| r[0] == arm)
-                .map(|r| r[9].parse().unwrap())
+                .map(|r| r[10].parse().unwrap())
                 .collect(),
         );
         let from_curves = mean(
@@ -337,7 +339,16 @@ fn mc_writes_curves_runs_plots_and_metadata() {
             .unwrap()
             > 0.0
     );
-    assert!(meta["git_revision"].is_string() || meta["git_revision"].is_null());
+    // The key must be there: a revision (hex, perhaps with a suffix such as a
+    // dirty flag) when the build knew it, null when it did not.
+    match meta.get("git_revision") {
+        Some(serde_json::Value::String(rev)) => assert!(
+            rev.len() >= 7 && rev.chars().take(7).all(|c| c.is_ascii_hexdigit()),
+            "git_revision {rev:?} is not a revision"
+        ),
+        Some(serde_json::Value::Null) => {}
+        other => panic!("git_revision must be a revision or null, got {other:?}"),
+    }
     // No checkpoint or temporary file is left behind.
     let leftovers: Vec<String> = std::fs::read_dir(&out)
         .unwrap()

@@ -281,3 +281,77 @@ fn a_sweep_with_curves_of_different_lengths_shards_and_merges_exactly() {
     ok(dir.path(), &args);
     common::assert_same_results(&whole, &merged);
 }
+
+/// The guard modes and sigma tables of docs/model.md §2.1-2.2 are scenario
+/// values like any other, so they sweep; runs.csv carries each run's guard
+/// fallbacks and wave speed, and `mc` prints the wave speed beside Newell's
+/// and Sugiyama's.
+#[test]
+fn guard_modes_and_sigma_tables_sweep_with_waves_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = scenario(
+        dir.path(),
+        "modes",
+        "road = \"ring\"\nring_length = 2500\nvehicles = 100\nkinds = [\"HV\", \"MAV\"]\n\
+         mpr = 0.1\nhorizon = 1200\nwarmup = 0\nruns = 2\n\
+         guard = [\"exact\", \"conservative\", false]\n\
+         sigma = [0.25, [[0.0, 0.1], [10.0, 0.4]]]\n",
+    );
+    let out = dir.path().join("modes-out");
+    let stdout = ok(
+        dir.path(),
+        &["mc", file.to_str().unwrap(), "--out", out.to_str().unwrap()],
+    );
+    let (header, rows) = csv(&out.join("runs.csv"));
+    assert_eq!(&header[..3], ["sigma", "guard", "kind"]);
+    assert_eq!(header[8], "guard_fallbacks");
+    assert_eq!(header.last().unwrap(), "wave_speed_kmh");
+    assert_eq!(rows.len(), 2 * 3 * 2 * 2);
+    let settings: Vec<(&str, &str)> = rows
+        .iter()
+        .step_by(4)
+        .map(|r| (r[0].as_str(), r[1].as_str()))
+        .collect();
+    assert_eq!(
+        settings,
+        [
+            ("0.25", "exact"),
+            ("0.25", "conservative"),
+            ("0.25", "false"),
+            ("0:0.1;10:0.4", "exact"),
+            ("0:0.1;10:0.4", "conservative"),
+            ("0:0.1;10:0.4", "false")
+        ]
+    );
+    let wave = header.len() - 1;
+    let mut waves = 0;
+    for r in &rows {
+        r[8].parse::<u64>().unwrap();
+        if !r[wave].is_empty() {
+            let kmh: f64 = r[wave].parse().unwrap();
+            assert!(kmh.is_finite() && kmh < 0.0, "{r:?}");
+            waves += 1;
+        }
+    }
+    // An all-HV ring of 100 at 25 m spacing goes into stop-and-go within
+    // the 20 minutes, so its runs have waves to measure.
+    assert!(waves > 0, "{rows:?}");
+    assert!(
+        stdout
+            .contains("Newell -s_j/tau = -18.0 km/h, Sugiyama et al. 2008 observed about -20 km/h"),
+        "{stdout}"
+    );
+    // A bad table is refused before any work, naming sigma and the arm.
+    let bad = scenario(
+        dir.path(),
+        "bad-table",
+        "horizon = 30\nwarmup = 0\nsigma = [0.25, [[10.0, 0.1], [0.0, 0.2]]]\n",
+    );
+    let out = stopgo(dir.path(), &["mc", bad.to_str().unwrap(), "--out", "o"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("in the arm sigma = 10:0.1;0:0.2: sigma"),
+        "{stderr}"
+    );
+}

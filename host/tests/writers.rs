@@ -82,16 +82,18 @@ fn curves_and_runs_snapshot_open_road() {
         guard_activations: 3,
         overlaps: 0,
         stopped_fraction: 0.125,
+        guard_fallbacks: 1,
+        wave_speed: (h > 1.0).then_some(-5.0),
         curve: vec![0.5, h],
     };
     let results = vec![vec![run(1.5), run(2.5)], vec![run(0.75), run(f64::NAN)]];
     assert_eq!(
         String::from_utf8(runs_csv(&p, &results, 0)).unwrap(),
-        "kind,mpr,intelligent_vehicles,run,min_spacing,guard_activations,overlaps,stopped_fraction,last_vehicle_speed_std,mean_vehicle_speed_std\n\
-         HV,0.0,0,0,17.25,3,0,0.125,1.5,1.0\n\
-         HV,0.0,0,1,17.25,3,0,0.125,2.5,1.5\n\
-         FCAV,0.5,1,0,17.25,3,0,0.125,0.75,0.625\n\
-         FCAV,0.5,1,1,17.25,3,0,0.125,,\n"
+        "kind,mpr,intelligent_vehicles,run,min_spacing,guard_activations,guard_fallbacks,overlaps,stopped_fraction,last_vehicle_speed_std,mean_vehicle_speed_std,wave_speed_kmh\n\
+         HV,0.0,0,0,17.25,3,1,0,0.125,1.5,1.0,-18.0\n\
+         HV,0.0,0,1,17.25,3,1,0,0.125,2.5,1.5,-18.0\n\
+         FCAV,0.5,1,0,17.25,3,1,0,0.125,0.75,0.625,\n\
+         FCAV,0.5,1,1,17.25,3,1,0,0.125,,,\n"
     );
 }
 
@@ -113,12 +115,14 @@ fn curves_snapshot_ring_and_run_offset() {
         guard_activations: 0,
         overlaps: 2,
         stopped_fraction: 0.0,
+        guard_fallbacks: 0,
+        wave_speed: None,
         curve: vec![0.0, 0.2],
     }]];
     assert_eq!(
         String::from_utf8(runs_csv(&p, &results, 7)).unwrap(),
-        "kind,mpr,intelligent_vehicles,run,min_spacing,guard_activations,overlaps,stopped_fraction,final_speed_spread,mean_speed_spread\n\
-         HV,0.0,0,7,25.0,0,2,0.0,0.2,0.1\n"
+        "kind,mpr,intelligent_vehicles,run,min_spacing,guard_activations,guard_fallbacks,overlaps,stopped_fraction,final_speed_spread,mean_speed_spread,wave_speed_kmh\n\
+         HV,0.0,0,7,25.0,0,0,2,0.0,0.2,0.1,\n"
     );
 }
 

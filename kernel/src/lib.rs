@@ -40,6 +40,7 @@
 
 pub mod config;
 pub mod error;
+pub mod guard;
 mod math;
 pub mod metrics;
 pub mod noise;
@@ -47,15 +48,18 @@ pub mod placement;
 pub mod sim;
 pub mod state;
 pub mod time;
+pub mod wave;
 mod ziggurat_tables;
 
+#[cfg(test)]
+mod model_tests;
 #[cfg(test)]
 mod tests;
 
 pub use config::{
-    Config, Fleet, GroupAggregation, MAX_ANTICIPATION_DEPTH, MAX_EXTENT, MAX_POSITION, MAX_SPEED,
-    MAX_STEPS, MAX_TIME_GAP, MIN_TIME_GAP, Params, Placement, Road, VehicleKind,
-    check_leader_speed,
+    Config, Fleet, GroupAggregation, GuardMode, MAX_ANTICIPATION_DEPTH, MAX_EXTENT, MAX_POSITION,
+    MAX_SIGMA_POINTS, MAX_SPEED, MAX_STEPS, MAX_TIME_GAP, MIN_TIME_GAP, Params, Placement, Road,
+    Sigma, VehicleKind, check_leader_speed,
 };
 pub use error::{ConfigError, Field, StateError};
 pub use metrics::Metrics;
