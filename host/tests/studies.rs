@@ -22,11 +22,17 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-fn plan(path: &Path) -> Plan {
+fn plan(path: &Path, old: bool) -> Plan {
     let text = std::fs::read_to_string(path).unwrap();
+    let mut overrides = vec![("runs".to_string(), RUNS.to_string())];
+    // The old files predate the guard modes: their guard (on unless `guard =
+    // false`) is what is now called "conservative".
+    if old && !text.contains("guard = false") {
+        overrides.push(("guard".into(), "conservative".into()));
+    }
     let s = Scenario::from_toml(&text, &path.display().to_string())
         .unwrap()
-        .apply_overrides(&[("runs".into(), RUNS.into())])
+        .apply_overrides(&overrides)
         .unwrap();
     Plan::new(&s).unwrap()
 }
@@ -66,17 +72,18 @@ fn every_sweep_arm_is_bit_for_bit_the_file_it_replaced() {
         // `sigma-ring-s0.10` was replaced by `studies/sigma-ring.toml`.
         let sweep_name = stem.rsplit_once('-').unwrap().0.to_string();
         let entry = sweeps.entry(sweep_name.clone()).or_insert_with(|| {
-            let p = plan(&root().join(format!("studies/{sweep_name}.toml")));
+            let p = plan(&root().join(format!("studies/{sweep_name}.toml")), false);
             let (h, r) = rows(&p);
             (p, h, r)
         });
         let (sweep, header, sweep_rows) = &*entry;
         assert!(sweep.is_sweep(), "{sweep_name} sweeps a field");
-        let old_plan = plan(old);
+        let old_plan = plan(old, true);
         let (old_header, old_rows) = rows(&old_plan);
         let k = sweep.swept.len();
         assert_eq!(header[k..], old_header[..], "{stem}");
-        // The old file's value of each swept field, as the sweep labels it.
+        // The old file's value of each swept field, as the sweep labels it
+        // (the old `guard = false` is the sweep's "off").
         let wanted: Vec<String> = sweep
             .swept
             .iter()
@@ -88,7 +95,10 @@ fn every_sweep_arm_is_bit_for_bit_the_file_it_replaced() {
                     .points(key, 1)
                     .unwrap()
                     .unwrap();
-                points[0].1.clone()
+                match (*key, points[0].1.as_str()) {
+                    ("guard", "false") => "off".to_string(),
+                    (_, text) => text.to_string(),
+                }
             })
             .collect();
         let arm: Vec<Vec<String>> = sweep_rows
