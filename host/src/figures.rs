@@ -105,7 +105,8 @@ pub fn arm_words(arm: &Arm, vehicles: usize) -> String {
 }
 
 /// The title of one run's figures: `Ring road 2.5 km, 100 vehicles, MAV 2 %
-/// (2 vehicles): run 0`.
+/// (2 vehicles): run 0`, saying so when a long run is drawn from every k-th
+/// state ([`figure_stride`](crate::simulate::figure_stride)).
 pub fn run_title(plan: &Plan, arm: usize, run: u64) -> String {
     let setting = plan.setting(arm);
     let road = if plan.is_sweep() {
@@ -118,8 +119,14 @@ pub fn run_title(plan: &Plan, arm: usize, run: u64) -> String {
     } else {
         road_words(plan)
     };
+    let stride = crate::simulate::figure_stride(plan, arm);
+    let drawn = if stride > 1 {
+        format!(" (every {stride}th state drawn)")
+    } else {
+        String::new()
+    };
     format!(
-        "{road}, {}: run {run}",
+        "{road}, {}: run {run}{drawn}",
         arm_words(&plan.arms[arm], setting.vehicles)
     )
 }
