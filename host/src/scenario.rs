@@ -1128,11 +1128,34 @@ impl Scenario {
     }
 }
 
+/// `text` with every run of more than 24 digits (a float that serde or the
+/// TOML parser printed in full, such as 1e308's 309 digits) in short form.
+pub fn shorten_numbers(text: &str) -> String {
+    let mut out = String::with_capacity(text.len().min(4 * MAX_ECHO));
+    let mut rest = text;
+    while let Some(start) = rest.find(|c: char| c.is_ascii_digit()) {
+        out.push_str(&rest[..start]);
+        let tail = &rest[start..];
+        let end = tail
+            .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .unwrap_or(tail.len());
+        let number = &tail[..end];
+        match number.parse::<f64>() {
+            Ok(v) if number.len() > 24 => out.push_str(&short(v)),
+            _ => out.push_str(number),
+        }
+        rest = &tail[end..];
+    }
+    out.push_str(rest);
+    out
+}
+
 /// A TOML error as `key = value is invalid: reason`, naming the field from
 /// the line the error points at (the parser's own message names the type or
 /// variant, not always the key).
 fn describe(error: &toml::de::Error, text: &str) -> String {
-    let message = error.message().trim();
+    let message = shorten_numbers(error.message().trim());
+    let message = message.as_str();
     let line = error.span().and_then(|span| {
         let start = text[..span.start.min(text.len())]
             .rfind('\n')
@@ -1380,6 +1403,12 @@ mod tests {
         assert_eq!(short(1e308), "1e308");
         assert_eq!(short(0.25), "0.25");
         assert_eq!(short(1e-7), "0.0000001");
+        let e = format!(
+            "{:#}",
+            Scenario::from_toml("vehicles = [5, 1e308]", "t").unwrap_err()
+        );
+        assert!(e.contains("floating point `1e308`") && e.len() < 300, "{e}");
+        assert_eq!(shorten_numbers("a 12 b 1.5"), "a 12 b 1.5");
         let long = format!("sigma = \"{}\"", "x".repeat(5000));
         let e = format!("{:#}", Scenario::from_toml(&long, "t").unwrap_err());
         assert!(
