@@ -1045,9 +1045,9 @@ impl Scenario {
     pub fn from_toml(text: &str, origin: &str) -> Result<Self> {
         if text.len() > MAX_SCENARIO_BYTES {
             return Err(InputError::new(format!(
-                "{origin} is {} bytes: allowed is at most {MAX_SCENARIO_BYTES} bytes (1 MiB) for a \
-                 scenario file (its longest list, positions, holds at most 2048 indices)",
-                text.len()
+                "{origin} has more than {MAX_SCENARIO_BYTES} bytes: allowed is at most \
+                 {MAX_SCENARIO_BYTES} bytes (1 MiB) for a scenario file (its longest list, \
+                 positions, holds at most 2048 indices)"
             ))
             .into());
         }
@@ -1418,7 +1418,7 @@ mod tests {
         );
         let big = "a".repeat(MAX_SCENARIO_BYTES + 1);
         let e = format!("{:#}", Scenario::from_toml(&big, "t").unwrap_err());
-        assert!(e.contains("at most 1048576 bytes"), "{e}");
+        assert!(e.contains("more than 1048576 bytes"), "{e}");
     }
 
     #[test]

@@ -355,3 +355,46 @@ fn guard_modes_and_sigma_tables_sweep_with_waves_reported() {
         "{stderr}"
     );
 }
+
+/// `stopgo run` of a sweep writes one set of files per arm, named by the
+/// arm's values; a scenario file over the size limit is refused unread.
+#[test]
+fn run_names_files_by_the_swept_values_and_big_files_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = scenario(
+        dir.path(),
+        "run-sweep",
+        "vehicles = 5\nhorizon = 15\nwarmup = 0\nsigma = [0.1, 0.5]\n",
+    );
+    let out = dir.path().join("r");
+    ok(
+        dir.path(),
+        &[
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    for name in [
+        "trajectories_sigma-0.1_all-HV.csv",
+        "trajectories_sigma-0.5_all-HV.csv",
+    ] {
+        assert!(out.join(name).is_file(), "{name}");
+    }
+    common::assert_figure(&out, "space_time_sigma-0.5_all-HV");
+    let (header, rows) = csv(&out.join("runs.csv"));
+    assert_eq!(header[0], "sigma");
+    assert_eq!(rows.len(), 2);
+    // 100 MB of positions: refused before it is read into memory.
+    let big = dir.path().join("big.toml");
+    let mut text = String::from("placement = \"explicit\"\npositions = [");
+    text.push_str(&"1, ".repeat(40 << 20));
+    text.push_str("1]\n");
+    std::fs::write(&big, text).unwrap();
+    let out = stopgo(dir.path(), &["mc", big.to_str().unwrap(), "--out", "o"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("has more than 1048576 bytes"), "{stderr}");
+    assert!(stderr.len() < 400, "{stderr}");
+}
