@@ -165,13 +165,14 @@ pub fn unit_of(plan: &Plan, u: u64) -> (usize, u64) {
     ((u % arms) as usize, u / arms)
 }
 
-/// Length of one run's curve: followers (open road) or states (ring).
+/// Length of the longest run's curve: followers (open road) or states
+/// (ring). Every checkpoint record holds this many points; a sweep's arms
+/// with shorter curves are padded with NaN there and cut back on resume.
 pub fn curve_len(plan: &Plan) -> usize {
-    if plan.is_ring() {
-        plan.steps as usize + 1
-    } else {
-        plan.vehicles
-    }
+    (0..plan.arms.len())
+        .map(|a| plan.curve_len(a))
+        .max()
+        .unwrap_or(0)
 }
 
 /// Runs every (arm, run) of `plan`.
@@ -237,7 +238,9 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
                 }
                 let slot = &mut slots[(u - first) as usize];
                 if slot.is_none() {
-                    *slot = Some(r.result);
+                    let mut result = r.result;
+                    result.curve.truncate(plan.curve_len(arm));
+                    *slot = Some(result);
                     resumed += 1;
                 }
             }
@@ -245,6 +248,7 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
         }
     };
     let pending: Vec<usize> = (0..total).filter(|&j| slots[j].is_none()).collect();
+    let longest = curve_len(plan);
 
     let bar = if opts.progress && std::io::stderr().is_terminal() {
         ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::stderr())
@@ -296,7 +300,13 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
                 let c = &mut *guard;
                 let filed = result.and_then(|r| {
                     if let Some(ck) = c.checkpoint.as_mut() {
-                        ck.append(arm as u32, run, &r)?;
+                        if r.curve.len() < longest {
+                            let mut padded = r.clone();
+                            padded.curve.resize(longest, f64::NAN);
+                            ck.append(arm as u32, run, &padded)?;
+                        } else {
+                            ck.append(arm as u32, run, &r)?;
+                        }
                     }
                     c.slots[job] = Some(r);
                     Ok(())

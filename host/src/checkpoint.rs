@@ -20,12 +20,13 @@
 //! Layout, all little-endian:
 //!
 //! ```text
-//! header   magic b"STOPGOck", version u32 = 2, writer [u8; 64] (who holds the file,
+//! header   magic b"STOPGOck", version u32 = 3, writer [u8; 64] (who holds the file,
 //!          UTF-8, NUL-padded), identity hash u64, units u64, curve_len u32,
 //!          shard index u32, shard count u32, identity length u32, identity bytes,
 //!          FNV-1a 64 of the header's bytes from the identity hash on
 //! record   tag u32 = 0x3152_554e ("NUR1"), arm u32, run u64,
 //!          min_spacing f64, guard_activations u64, overlaps u64, stopped_fraction f64,
+//!          guard_fallbacks u64, wave_speed f64 (m/s; NaN when the run had no wave),
 //!          curve_len x f64, FNV-1a 64 checksum of the record's preceding bytes
 //! ```
 //!
@@ -45,7 +46,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 const MAGIC: [u8; 8] = *b"STOPGOck";
-const VERSION: u32 = 2;
+const VERSION: u32 = 3;
 const WRITER_LEN: usize = 64;
 /// Offset of the writer field, and of the hashed part after it.
 const WRITER_AT: usize = 12;
@@ -223,7 +224,7 @@ impl Header {
     }
 
     fn record_len(&self) -> usize {
-        4 + 4 + 8 + 4 * 8 + self.curve_len as usize * 8 + 8
+        4 + 4 + 8 + 6 * 8 + self.curve_len as usize * 8 + 8
     }
 }
 
@@ -311,7 +312,7 @@ pub struct Record {
 
 /// Encodes one record (public for tests).
 pub fn encode_record(arm: u32, run: u64, r: &RunResult) -> Vec<u8> {
-    let mut b = Vec::with_capacity(4 + 4 + 8 + 32 + r.curve.len() * 8 + 8);
+    let mut b = Vec::with_capacity(4 + 4 + 8 + 48 + r.curve.len() * 8 + 8);
     b.extend_from_slice(&RECORD_TAG.to_le_bytes());
     b.extend_from_slice(&arm.to_le_bytes());
     b.extend_from_slice(&run.to_le_bytes());
@@ -319,6 +320,9 @@ pub fn encode_record(arm: u32, run: u64, r: &RunResult) -> Vec<u8> {
     b.extend_from_slice(&r.guard_activations.to_le_bytes());
     b.extend_from_slice(&r.overlaps.to_le_bytes());
     b.extend_from_slice(&r.stopped_fraction.to_bits().to_le_bytes());
+    b.extend_from_slice(&r.guard_fallbacks.to_le_bytes());
+    let wave = r.wave_speed.unwrap_or(f64::NAN);
+    b.extend_from_slice(&wave.to_bits().to_le_bytes());
     for v in &r.curve {
         b.extend_from_slice(&v.to_bits().to_le_bytes());
     }
@@ -335,7 +339,7 @@ fn decode_record(b: &[u8], curve_len: usize) -> Option<Record> {
         return None;
     }
     let curve = (0..curve_len)
-        .map(|j| f64::from_bits(u64_at(48 + 8 * j)))
+        .map(|j| f64::from_bits(u64_at(64 + 8 * j)))
         .collect();
     Some(Record {
         arm: u32_at(4),
@@ -345,6 +349,8 @@ fn decode_record(b: &[u8], curve_len: usize) -> Option<Record> {
             guard_activations: u64_at(24),
             overlaps: u64_at(32),
             stopped_fraction: f64::from_bits(u64_at(40)),
+            guard_fallbacks: u64_at(48),
+            wave_speed: Some(f64::from_bits(u64_at(56))).filter(|v| !v.is_nan()),
             curve,
         },
     })
@@ -724,6 +730,8 @@ mod tests {
             guard_activations: 3,
             overlaps: 0,
             stopped_fraction: 0.1 * seed,
+            guard_fallbacks: 2,
+            wave_speed: (seed > 1.0).then_some(-5.25 * seed),
             curve: vec![seed, f64::NAN, -0.0],
         }
     }

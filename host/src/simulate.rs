@@ -21,6 +21,12 @@ pub struct RunResult {
     pub overlaps: u64,
     /// Fraction of vehicle-steps that ended at speed exactly 0.
     pub stopped_fraction: f64,
+    /// Steps in which the exact guard found no anchor on the ring and fell
+    /// back to the conservative cap (docs/model.md §2.1).
+    pub guard_fallbacks: u64,
+    /// The run's wave speed, m/s relative to the road (negative: upstream);
+    /// `None` when the run had no wave to measure (docs/model.md §7.1).
+    pub wave_speed: Option<f64>,
     /// The run's metric curve. Open road: each follower's speed standard
     /// deviation over the window, followers 1..=N. Ring: the cross-vehicle
     /// speed standard deviation at steps 0..=steps.
@@ -38,9 +44,9 @@ impl RunResult {
     /// the headline: the mean speed std over all followers (open road), or
     /// the mean cross-vehicle speed std over the steps of the window
     /// `[warmup, horizon]` (ring). NaN when there is nothing to average.
-    pub fn curve_mean(&self, plan: &Plan) -> f64 {
+    pub fn curve_mean(&self, plan: &Plan, arm: usize) -> f64 {
         let values = if plan.is_ring() {
-            let first = usize::try_from(plan.warmup_steps).unwrap_or(usize::MAX);
+            let first = usize::try_from(plan.setting(arm).warmup_steps).unwrap_or(usize::MAX);
             self.curve.get(first..).unwrap_or(&[])
         } else {
             &self.curve[..]
@@ -82,6 +88,7 @@ pub fn simulate_in<F: FnMut(&HostSim)>(
     mut observe: F,
 ) -> Result<RunResult> {
     let config = plan.config(arm);
+    let setting = plan.setting(arm);
     let context = || format!("building run {run} of arm {arm}");
     let sim = match slot {
         Some(sim) => {
@@ -92,27 +99,29 @@ pub fn simulate_in<F: FnMut(&HostSim)>(
             HostSim::new(&config, plan.seed, run).with_context(context)?,
         )),
     };
-    if let Some(speed) = plan.leader_speed {
+    if let Some(speed) = setting.leader_speed {
         sim.set_leader_speed(speed)
             .context("setting leader_speed")?;
     }
     observe(sim);
     let curve = if plan.is_ring() {
-        let mut spread = Vec::with_capacity(plan.steps as usize + 1);
+        let mut spread = Vec::with_capacity(setting.steps as usize + 1);
         spread.push(sim.speed_spread());
-        for _ in 0..plan.steps {
+        for _ in 0..setting.steps {
             sim.step();
             observe(sim);
             spread.push(sim.speed_spread());
         }
         spread
     } else {
-        for _ in 0..plan.steps {
+        for _ in 0..setting.steps {
             sim.step();
             observe(sim);
         }
         let m = sim.metrics();
-        (0..plan.vehicles).map(|slot| m.speed_std(slot)).collect()
+        (0..setting.vehicles)
+            .map(|slot| m.speed_std(slot))
+            .collect()
     };
     let m = sim.metrics();
     Ok(RunResult {
@@ -120,6 +129,8 @@ pub fn simulate_in<F: FnMut(&HostSim)>(
         guard_activations: m.guard_activations(),
         overlaps: m.overlaps(),
         stopped_fraction: m.stopped_fraction(),
+        guard_fallbacks: m.guard_fallbacks(),
+        wave_speed: m.wave_speed(),
         curve,
     })
 }
@@ -175,9 +186,10 @@ pub const FIGURE_STATES_PER_VEHICLE: u64 = 4096;
 /// 1 (every state) for every preset. A longer run is drawn from its states
 /// at every `stride * tau` seconds: the speeds shown are samples of the run,
 /// never averages.
-pub fn figure_stride(plan: &Plan) -> u64 {
-    let vehicles = plan.vehicles as u64 + u64::from(!plan.is_ring());
-    let states = plan.steps + 1;
+pub fn figure_stride(plan: &Plan, arm: usize) -> u64 {
+    let setting = plan.setting(arm);
+    let vehicles = setting.vehicles as u64 + u64::from(!plan.is_ring());
+    let states = setting.steps + 1;
     let per_vehicle = (FIGURE_STATES / vehicles).clamp(2, FIGURE_STATES_PER_VEHICLE);
     states.div_ceil(per_vehicle).max(1)
 }
@@ -194,7 +206,7 @@ pub fn record_streaming(
     csv: crate::output::TrajectoryCsvWriter,
 ) -> Result<(RunResult, Trajectory)> {
     let mut csv = csv;
-    let out = record_into(plan, arm, run, figure_stride(plan), Some(&mut csv))?;
+    let out = record_into(plan, arm, run, figure_stride(plan, arm), Some(&mut csv))?;
     csv.finish()?;
     Ok(out)
 }
@@ -208,7 +220,8 @@ fn record_into(
     stride: u64,
     mut csv: Option<&mut crate::output::TrajectoryCsvWriter>,
 ) -> Result<(RunResult, Trajectory)> {
-    let kept = usize::try_from(plan.steps / stride + 2).unwrap_or(usize::MAX);
+    let steps = plan.setting(arm).steps;
+    let kept = usize::try_from(steps / stride + 2).unwrap_or(usize::MAX);
     let open = !plan.is_ring();
     let mut traj = Trajectory {
         time: Vec::with_capacity(kept),
@@ -250,7 +263,7 @@ fn record_into(
                 failure = Some(e);
             }
         }
-        let last = state == plan.steps;
+        let last = state == steps;
         if state % stride == 0 || last {
             traj.time.push(sim.time());
             let mut tracks = traj.vehicles.iter_mut();
@@ -271,13 +284,14 @@ fn record_into(
     Ok((result, traj))
 }
 
-/// Bytes a trajectory table of `plan` takes, estimated before the run:
+/// Bytes the trajectory table of `arm` takes, estimated before the run:
 /// exact for the header, the times (sampled), the vehicle numbers and the
 /// kinds, and [`FLOAT_FIELD_BYTES`] for each position and speed (their
 /// shortest round-trip text, which depends on the values).
-pub fn trajectories_estimate(plan: &Plan) -> u64 {
+pub fn trajectories_estimate(plan: &Plan, arm: usize) -> u64 {
     let open = !plan.is_ring();
-    let states = plan.steps + 1;
+    let setting = plan.setting(arm);
+    let states = setting.steps + 1;
     // Time: the mean length of the text of up to 64 evenly spread states.
     let samples = states.min(64);
     let time_text: u64 = (0..samples)
@@ -287,15 +301,15 @@ pub fn trajectories_estimate(plan: &Plan) -> u64 {
             } else {
                 0
             };
-            format!("{:?}", step as f64 * plan.params.time_gap).len() as u64
+            format!("{:?}", step as f64 * setting.params.time_gap).len() as u64
         })
         .sum::<u64>()
         .div_ceil(samples);
-    let vehicles = plan.vehicles as u64 + u64::from(open);
+    let vehicles = setting.vehicles as u64 + u64::from(open);
     let numbers: u64 = (0..vehicles).map(|v| v.to_string().len() as u64).sum();
     // Kinds: "HV" for most; the intelligent ones are longer by at most two
     // characters ("FCAV"), the open road's leader is "leader".
-    let kinds = 2 * plan.vehicles as u64 + if open { 6 } else { 0 };
+    let kinds = 2 * setting.vehicles as u64 + if open { 6 } else { 0 };
     let per_state = vehicles * (time_text + 2 * FLOAT_FIELD_BYTES + 5) + numbers + kinds;
     crate::output::TRAJECTORIES_HEADER.len() as u64 + states * per_state
 }
@@ -311,9 +325,10 @@ pub const FLOAT_FIELD_BYTES: u64 = 18;
 /// coloured by speed over 801 states (80,100 vehicle-states), is 2.0 MB
 /// against an allowance of 3.6 MB; its PNG is bounded by its pixels, its
 /// SVG grows with the states drawn.
-pub fn figure_estimate(plan: &Plan) -> u64 {
-    let vehicles = plan.vehicles as u64 + u64::from(!plan.is_ring());
-    let drawn = vehicles * ((plan.steps + 1) / figure_stride(plan) + 1);
+pub fn figure_estimate(plan: &Plan, arm: usize) -> u64 {
+    let setting = plan.setting(arm);
+    let vehicles = setting.vehicles as u64 + u64::from(!plan.is_ring());
+    let drawn = vehicles * ((setting.steps + 1) / figure_stride(plan, arm) + 1);
     1_000_000 + 32 * drawn
 }
 
@@ -350,11 +365,12 @@ fn megabytes(bytes: u64) -> String {
 /// table of every arm plus `figures_per_arm` figures each (the small tables
 /// and metadata are left out).
 pub fn run_output_estimate(plan: &Plan, figures_per_arm: u64) -> u64 {
-    let arms = plan.arms.len() as u64;
-    arms.saturating_mul(
-        trajectories_estimate(plan)
-            .saturating_add(figures_per_arm.saturating_mul(figure_estimate(plan))),
-    )
+    (0..plan.arms.len())
+        .map(|arm| {
+            trajectories_estimate(plan, arm)
+                .saturating_add(figures_per_arm.saturating_mul(figure_estimate(plan, arm)))
+        })
+        .fold(0, u64::saturating_add)
 }
 
 /// The wave speed of run `run` of every arm (m/s, `None` where the run has
