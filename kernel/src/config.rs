@@ -532,11 +532,13 @@ impl Config<'_> {
             MAX_TIME_GAP,
             "",
         )?;
-        match p.sigma.constant_value() {
-            // A constant keeps the message of a scalar field.
-            Some(sigma) => bounded(Field::Sigma, sigma, (0.0, false), MAX_SPEED, "")?,
-            None => p.sigma.validate()?,
+        // A constant keeps the message of a scalar field; its one point's
+        // speed must still be finite (a NaN there sent Sigma::at past the
+        // table's end: found by fuzzing decode).
+        if let Some(sigma) = p.sigma.constant_value() {
+            bounded(Field::Sigma, sigma, (0.0, false), MAX_SPEED, "")?;
         }
+        p.sigma.validate()?;
         bounded(
             Field::MinSpacing,
             p.min_spacing,

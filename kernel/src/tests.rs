@@ -715,7 +715,7 @@ fn the_frame_is_checked() {
 fn crafted_states_are_refused_naming_the_field() {
     type Craft = fn(&mut S);
     #[rustfmt::skip]
-    let cases: [(Craft, &str); 39] = [
+    let cases: [(Craft, &str); 40] = [
         (|s| s.steps = crate::MAX_STEPS + 1, "steps"),
         (|s| s.steps = u64::MAX, "steps"),
         (|s| s.metrics.vehicle_steps = u64::MAX - 3, "vehicle_steps"),
@@ -755,6 +755,7 @@ fn crafted_states_are_refused_naming_the_field() {
         (|s| { s.metrics.wave_pairs = 1; s.metrics.wave_dx = f64::INFINITY; s.metrics.wave_dt = 1.0 }, "wave_dx/wave_dt"),
         (|s| s.params.sigma = crate::Sigma::table(&[(5.0, 1.0), (1.0, 1.0)]).unwrap(), "sigma"),
         (|s| s.params.sigma = crate::Sigma::constant(1e308), "sigma"),
+        (|s| s.params.sigma = crate::Sigma::table(&[(f64::NAN, 0.25)]).unwrap(), "sigma"),
     ];
     for sim in saved_states() {
         assert!(S::decode(&encoded(&sim)).is_ok());
@@ -1309,6 +1310,13 @@ fn accepted_sigma_tables_are_finite_everywhere() {
         }
     }
     assert!(accepted > 300, "{accepted} accepted");
+    // One point is a constant, but its speed must still be finite (fuzzing
+    // found a NaN there sending `at` past the table's end).
+    for speed in [f64::NAN, f64::INFINITY] {
+        let mut config = Config::open_road(4);
+        config.params.sigma = crate::Sigma::table(&[(speed, 0.25)]).unwrap();
+        assert_eq!(config.validate(8).unwrap_err().field(), Field::Sigma);
+    }
     // Subnormally close speeds with different sigmas: an infinite slope.
     let mut config = Config::open_road(4);
     config.params.sigma = crate::Sigma::table(&[(0.0, 0.0), (1e-310, 1000.0)]).unwrap();
