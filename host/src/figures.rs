@@ -366,8 +366,12 @@ pub fn curve_figures(
 }
 
 /// Fewest braking fronts a chain needs to be drawn as a fitted wave front:
-/// ten vehicles, 15 s at the default time gap, long enough to read its slope.
+/// ten vehicles, 15 s at the default time gap, long enough to read its slope
+/// (see [`drawn_chains`] for the figure's own, stricter choice).
 pub const MIN_CHAIN_FRONTS: usize = 10;
+
+/// Most fitted fronts a figure draws: the longest ones.
+pub const MAX_DRAWN_FRONTS: usize = 16;
 
 /// The braking fronts of one recorded run, found and paired exactly as the
 /// kernel's wave-speed estimator does ([`stopgo_kernel::wave`], docs/model.md
@@ -380,8 +384,9 @@ pub struct WaveFronts {
     /// Every pair `(leader front, follower front, dx, dt)`, indices into
     /// `fronts`, in the order the kernel sums them.
     pub pairs: Vec<(usize, usize, f64, f64)>,
-    /// One fitted line per chain of at least [`MIN_CHAIN_FRONTS`] fronts.
-    pub fitted: Vec<Front>,
+    /// One fitted line per chain of at least [`MIN_CHAIN_FRONTS`] fronts,
+    /// with the chain's number of fronts, in the order the chains start.
+    pub fitted: Vec<(Front, usize)>,
 }
 
 impl WaveFronts {
@@ -479,7 +484,7 @@ pub fn wave_fronts(plan: &Plan, traj: &Trajectory) -> Option<WaveFronts> {
 /// centroid of its fronts, from its first front's time to its last's.
 /// Positions along a chain are made continuous across the ring's seam (each
 /// link adds its `dx`), so that the drawn line wraps with the trajectories.
-fn fit_chains(fronts: &[wave::Front], pairs: &[(usize, usize, f64, f64)]) -> Vec<Front> {
+fn fit_chains(fronts: &[wave::Front], pairs: &[(usize, usize, f64, f64)]) -> Vec<(Front, usize)> {
     let mut next: Vec<Option<(usize, f64, f64)>> = vec![None; fronts.len()];
     let mut has_previous = vec![false; fronts.len()];
     for &(leader, follower, dx, dt) in pairs {
@@ -511,10 +516,11 @@ fn fit_chains(fronts: &[wave::Front], pairs: &[(usize, usize, f64, f64)]) -> Vec
         let t_mean = points.iter().map(|p| p.0).sum::<f64>() / count;
         let x_mean = points.iter().map(|p| p.1).sum::<f64>() / count;
         let line = |t: f64| (t, x_mean + slope * (t - t_mean));
-        fitted.push(Front {
+        let front = Front {
             start: line(points[0].0),
             end: line(points[points.len() - 1].0),
-        });
+        };
+        fitted.push((front, points.len()));
     }
     fitted
 }
@@ -524,21 +530,38 @@ pub fn km_per_hour(speed: f64) -> String {
     format!("{:.1} km/h", speed * 3.6 + 0.0)
 }
 
-/// The space-time diagram of one run coloured by speed, with the fitted
-/// wave fronts of [`wave_fronts`] drawn over it; `None` when the run has no
-/// front to draw (free flow, or a strided copy).
+/// The fitted fronts a figure draws: the chains that cross at least half
+/// the vehicles (a wave that has passed down half the road, where its slope
+/// is unmistakable), at most the [`MAX_DRAWN_FRONTS`] longest. On the 2.5 km
+/// ring in stop-and-go the fronts form about 500 chains, most of them short
+/// pieces where a wave briefly weakened above the threshold; drawing them
+/// all covers the trajectories in black.
+pub fn drawn_chains(waves: &WaveFronts, vehicles: usize) -> Vec<Front> {
+    let least = MIN_CHAIN_FRONTS.max(vehicles / 2);
+    let mut long: Vec<&(Front, usize)> = waves.fitted.iter().filter(|f| f.1 >= least).collect();
+    long.sort_by_key(|f| std::cmp::Reverse(f.1));
+    long.truncate(MAX_DRAWN_FRONTS);
+    long.into_iter().map(|f| f.0).collect()
+}
+
+/// The space-time diagram of one run coloured by speed, with the longest
+/// fitted wave fronts of [`wave_fronts`] ([`drawn_chains`]) drawn over it;
+/// `None` when the run has no front to draw (free flow, or a strided copy).
 pub fn wave_front_figure(plan: &Plan, title: &str, traj: &Trajectory) -> Result<Option<Figure>> {
     let Some(waves) = wave_fronts(plan, traj) else {
         return Ok(None);
     };
-    if waves.fitted.is_empty() {
+    let drawn = drawn_chains(&waves, plan.vehicles);
+    if drawn.is_empty() {
         return Ok(None);
     }
     let measured = waves
         .wave_speed()
         .map_or("too few fronts to measure".to_string(), km_per_hour);
     let label = format!(
-        "fitted wave fronts: this run {measured}; Newell's -s_j/tau {}",
+        "the {} longest fitted wave fronts; the run's wave speed {measured}, \
+         Newell's -s_j/tau {}",
+        drawn.len(),
         km_per_hour(plan.params.newell_wave_speed())
     );
     space_time_figure(
@@ -548,7 +571,7 @@ pub fn wave_front_figure(plan: &Plan, title: &str, traj: &Trajectory) -> Result<
         Colouring::BySpeed {
             max_speed: plan.params.free_flow_speed,
         },
-        &waves.fitted,
+        &drawn,
         &label,
     )
     .map(Some)
@@ -587,7 +610,7 @@ mod tests {
         let (_, traj) = record(&plan, 0, 0).unwrap();
         let waves = wave_fronts(&plan, &traj).unwrap();
         assert!(waves.fitted.len() >= 3, "{}", waves.fitted.len());
-        for f in &waves.fitted {
+        for (f, _) in &waves.fitted {
             let slope = (f.end.1 - f.start.1) / (f.end.0 - f.start.0);
             assert!((-7.0..=-3.0).contains(&slope), "{slope} m/s");
         }
@@ -618,8 +641,9 @@ mod tests {
         pairs.push((10, 11, -7.5, 1.5));
         let fitted = fit_chains(&fronts, &pairs);
         assert_eq!(fitted.len(), 1);
-        assert_eq!(fitted[0].start, (100.0, 1000.0));
-        assert_eq!(fitted[0].end, (113.5, 932.5));
+        assert_eq!(fitted[0].0.start, (100.0, 1000.0));
+        assert_eq!(fitted[0].0.end, (113.5, 932.5));
+        assert_eq!(fitted[0].1, 10);
     }
 
     #[test]

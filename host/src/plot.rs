@@ -138,7 +138,7 @@ pub struct SpaceTime<'a> {
     pub ring_length: Option<f64>,
     /// Legend entry of the highlighted vehicles, e.g. `"MAV (multi-anticipation automated)"`.
     pub highlight_label: &'a str,
-    /// Wave fronts drawn over the trajectories (dashed black lines); the legend calls them
+    /// Wave fronts drawn over the trajectories (black lines); the legend calls them
     /// [`SpaceTime::front_label`].
     pub fronts: &'a [Front],
     /// Legend entry of the fronts, e.g. `"fitted wave front (-18 km/h)"`.
@@ -1085,18 +1085,18 @@ impl Plan for SpaceTimePlan<'_> {
             legend = true;
         }
         if !self.chart.fronts.is_empty() {
-            let style = BLACK.stroke_width(3);
+            let style = BLACK.stroke_width(2);
             let pieces: Vec<_> = self
                 .chart
                 .fronts
                 .iter()
                 .flat_map(|f| wrapped_front(f, self.chart.ring_length))
-                .map(|piece| DashedPathElement::new(piece, 10, 6, style))
+                .map(|piece| PathElement::new(piece.to_vec(), style))
                 .collect();
             let drawn = chart.draw_series(pieces).map_err(drawing_error)?;
             if !self.chart.front_label.is_empty() {
                 drawn.label(self.chart.front_label).legend(move |(x, y)| {
-                    DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, style)
+                    PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(3))
                 });
                 legend = true;
             }
