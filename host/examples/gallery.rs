@@ -1,6 +1,8 @@
 //! Makes the small PNGs of `docs/gallery/` from a `stopgo paper` folder: each chosen figure
-//! averaged down by 2 in both directions (600 x 400) and written at the strongest compression,
-//! so that the gallery stays a few hundred kB.
+//! averaged down by 2 in both directions (600 x 400), reduced to an indexed PNG of its 256 most
+//! frequent colours (every other pixel takes the nearest of them) and written at the strongest
+//! compression, so that the gallery stays a few hundred kB. The figures' own colours (the kinds'
+//! palette, the 20 speed bins) are among the most frequent, so they survive exactly.
 //!
 //! Usage: `cargo run --release -p stopgo-host --example gallery -- PAPER_DIR OUT_DIR`
 //! (`docs/gallery/README.md` gives the whole command sequence).
@@ -12,8 +14,6 @@ use std::path::{Path, PathBuf};
 const FIGURES: &[&str] = &[
     "fig1_space_time",
     "fig2_curves",
-    "fig4_curves_mpr2pct",
-    "fig5_space_time_all-HV",
     "fig5_space_time_by_kind_MAV-2pct",
     "fig5_speed_over_time_MAV-2pct",
     "fig5_wave_fronts_all-HV",
@@ -66,14 +66,46 @@ fn halve(width: u32, height: u32, rgb: &[u8]) -> (u32, u32, Vec<u8>) {
     (w, h, out)
 }
 
+/// The 256 most frequent colours (ties by colour value, so the result is deterministic) and
+/// each pixel's index of the nearest of them.
+fn quantise(rgb: &[u8]) -> (Vec<[u8; 3]>, Vec<u8>) {
+    let mut counts: std::collections::HashMap<[u8; 3], u32> = std::collections::HashMap::new();
+    for p in rgb.chunks(3) {
+        *counts.entry([p[0], p[1], p[2]]).or_default() += 1;
+    }
+    let mut colours: Vec<([u8; 3], u32)> = counts.into_iter().collect();
+    colours.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    let palette: Vec<[u8; 3]> = colours.iter().take(256).map(|c| c.0).collect();
+    let mut nearest: std::collections::HashMap<[u8; 3], u8> = std::collections::HashMap::new();
+    let indices = rgb
+        .chunks(3)
+        .map(|p| {
+            let c = [p[0], p[1], p[2]];
+            *nearest.entry(c).or_insert_with(|| {
+                let d = |q: &[u8; 3]| {
+                    (0..3)
+                        .map(|i| (i32::from(c[i]) - i32::from(q[i])).pow(2))
+                        .sum::<i32>()
+                };
+                (0..palette.len())
+                    .min_by_key(|&i| d(&palette[i]))
+                    .unwrap_or(0) as u8
+            })
+        })
+        .collect();
+    (palette, indices)
+}
+
 fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<()> {
+    let (palette, indices) = quantise(rgb);
     let mut bytes = Vec::new();
     let mut encoder = png::Encoder::new(&mut bytes, width, height);
-    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_color(png::ColorType::Indexed);
     encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_palette(palette.concat());
     encoder.set_compression(png::Compression::High);
     let mut writer = encoder.write_header()?;
-    writer.write_image_data(rgb)?;
+    writer.write_image_data(&indices)?;
     writer.finish()?;
     std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
