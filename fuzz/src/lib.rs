@@ -12,7 +12,8 @@
 //! package can compile this file as it is.
 
 use stopgo_kernel::{
-    Config, GroupAggregation, GuardMode, Params, Placement, Road, Sigma, Sim, VehicleKind,
+    Config, GroupAggregation, GuardMode, MAX_SIGMA_POINTS, Params, Placement, Road, Sigma, Sim,
+    VehicleKind,
 };
 
 /// Vehicle capacity of the kernel under test: small, so that each input is
@@ -99,18 +100,6 @@ pub fn config_from<'p>(input: &mut Input<'_>, positions: &'p mut Vec<usize>) -> 
         free_flow_speed: input.f64_near(defaults.free_flow_speed),
         jam_spacing: input.f64_near(defaults.jam_spacing),
         time_gap: input.f64_near(defaults.time_gap),
-        sigma: if input.u8() % 2 == 0 {
-            Sigma::constant(input.f64_near(0.25))
-        } else {
-            // A table of 1 to 4 fuzzed points (validation judges them).
-            let count = usize::from(input.u8() % 4) + 1;
-            let mut points = [(0.0, 0.0); 4];
-            for point in &mut points[..count] {
-                *point = (input.f64_near(10.0), input.f64_near(0.25));
-            }
-            Sigma::table(&points[..count]).unwrap_or_default()
-        },
-        guard: GuardMode::from_code(input.u8() % 3).unwrap_or_default(),
         min_spacing: input.f64_near(defaults.min_spacing),
         anticipation_depth: usize::from(input.u8() % 20),
         group_aggregation: if input.u8() % 2 == 0 {
@@ -118,6 +107,10 @@ pub fn config_from<'p>(input: &mut Input<'_>, positions: &'p mut Vec<usize>) -> 
         } else {
             GroupAggregation::Min
         },
+        // `sigma` and `guard` come from `guard_and_sigma`, read after the
+        // rest of the input: they joined the input after the first crashes
+        // were kept under fuzz/regressions, which keep their meaning so.
+        ..defaults
     };
     let kind = VehicleKind::from_code(input.u8() % 8).unwrap_or(VehicleKind::Hv);
     let mpr = match input.u8() % 4 {
@@ -152,6 +145,29 @@ pub fn config_from<'p>(input: &mut Input<'_>, positions: &'p mut Vec<usize>) -> 
     }
 }
 
+/// Sets the guard mode and the noise (a constant, or a table of 0 to
+/// `MAX_SIGMA_POINTS + 1` points, so that refused counts are tried too) from
+/// the input. `Err` when `Sigma::table` refuses the table: a validation
+/// error, which satisfies every property.
+pub fn guard_and_sigma(input: &mut Input<'_>, params: &mut Params) -> Result<(), ()> {
+    params.guard = GuardMode::from_code(input.u8() % 3).unwrap_or_default();
+    match input.u8() % 4 {
+        0 => {}
+        1 => params.sigma = Sigma::constant(input.f64_near(0.25)),
+        _ => {
+            let count = usize::from(input.u8()) % (MAX_SIGMA_POINTS + 2);
+            let mut points = Vec::with_capacity(count);
+            let mut speed = input.f64_near(1.0) - 1.0;
+            for _ in 0..count {
+                points.push((speed, input.f64_near(0.25)));
+                speed += input.f64_near(5.0);
+            }
+            params.sigma = Sigma::table(&points).map_err(|_| ())?;
+        }
+    }
+    Ok(())
+}
+
 /// Every position, speed and spacing of `sim` is finite.
 fn assert_finite(sim: &Sim<CAP>, when: &str) {
     let finite = sim.positions().iter().all(|x| x.is_finite())
@@ -159,7 +175,8 @@ fn assert_finite(sim: &Sim<CAP>, when: &str) {
         && sim.spacings().iter().all(|x| x.is_finite())
         && sim.leader_position().is_finite()
         && sim.leader_speed().is_finite()
-        && sim.speed_spread().is_finite();
+        && sim.speed_spread().is_finite()
+        && sim.metrics().wave_speed().is_none_or(f64::is_finite);
     assert!(
         finite,
         "non-finite state {when} (step {}) of a validated config: {:?} {:?}",
@@ -205,9 +222,12 @@ fn assert_round_trip(sim: &Sim<CAP>) {
 pub fn config_sim(data: &[u8]) {
     let mut input = Input::new(data);
     let mut positions = Vec::new();
-    let config = config_from(&mut input, &mut positions);
+    let mut config = config_from(&mut input, &mut positions);
     let (seed, run_index) = (input.u64(), u64::from(input.u16()));
     let steps = u64::from(input.u8()) % (MAX_STEPS + 1);
+    if guard_and_sigma(&mut input, &mut config.params).is_err() {
+        return;
+    }
     let Ok(mut sim) = Sim::<CAP>::new(&config, seed, run_index) else {
         return;
     };
@@ -221,22 +241,37 @@ pub fn config_sim(data: &[u8]) {
 
 /// Target `state_decode`: kernel state bytes -> `Sim::decode`. The first
 /// byte picks raw bytes (even) or a valid state of the configuration the
-/// input describes with byte flips applied (odd), so that the fuzzer also
-/// reaches the fields behind the header. Property: decode returns an error,
+/// input describes with byte flips applied (odd; with bit 1 also set, the
+/// CRC-32 is recomputed after the flips), so that the fuzzer also reaches
+/// the field checks behind the header and the checksum. Property: decode returns an error,
 /// or a state that re-encodes to a state that decodes, and both step alike.
 pub fn state_decode(data: &[u8]) {
     let mut input = Input::new(data);
-    let bytes = if input.u8() % 2 == 0 {
+    let mode = input.u8();
+    let bytes = if mode % 2 == 0 {
         input.rest().to_vec()
     } else {
         let mut positions = Vec::new();
-        let config = config_from(&mut input, &mut positions);
-        let Ok(mut sim) = Sim::<CAP>::new(&config, input.u64(), 0) else {
+        let mut config = config_from(&mut input, &mut positions);
+        let seed = input.u64();
+        let steps = u64::from(input.u8() % 16);
+        if guard_and_sigma(&mut input, &mut config.params).is_err() {
+            return;
+        }
+        let Ok(mut sim) = Sim::<CAP>::new(&config, seed, 0) else {
             return;
         };
-        sim.run(u64::from(input.u8() % 16));
+        sim.run(steps);
         let mut bytes = encoded(&sim);
+        let reseal = input.u8() % 4 != 0;
         flip_bytes(&mut input, &mut bytes);
+        if reseal && bytes.len() >= 4 {
+            // Most flips are caught by the CRC-32 alone; sealing the flipped
+            // bytes with a fresh checksum lets them reach the field checks.
+            let at = bytes.len() - 4;
+            let crc = stopgo_kernel::state::crc32(&bytes[..at]);
+            bytes[at..].copy_from_slice(&crc.to_le_bytes());
+        }
         bytes
     };
     if let Ok(sim) = Sim::<CAP>::decode(&bytes) {
@@ -244,18 +279,31 @@ pub fn state_decode(data: &[u8]) {
     }
 }
 
-/// Applies the input's remaining (offset, xor) pairs to `bytes`; an offset
-/// past the end truncates instead.
+/// Applies the input's remaining (offset, op) pairs to `bytes`: most ops
+/// xor one byte; 0xfc, 0xfd and 0xfe write a NaN, an infinity or `u64::MAX`
+/// (a counter on the brink of overflow) as 8 bytes there; 0xff truncates.
 fn flip_bytes(input: &mut Input<'_>, bytes: &mut Vec<u8>) {
     let mut pairs = input.rest().len() / 3;
     while pairs > 0 && !bytes.is_empty() {
         pairs -= 1;
-        let at = usize::from(input.u16());
-        let xor = input.u8();
-        if at < bytes.len() {
-            bytes[at] ^= xor;
-        } else if xor == 0xff {
-            bytes.truncate(at % bytes.len());
+        let at = usize::from(input.u16()) % (bytes.len() + 8);
+        let op = input.u8();
+        let word = match op {
+            0xfc => Some(f64::NAN.to_bits()),
+            0xfd => Some(f64::INFINITY.to_bits()),
+            0xfe => Some(u64::MAX),
+            _ => None,
+        };
+        if op == 0xff {
+            bytes.truncate(at.min(bytes.len()));
+        } else if let Some(word) = word {
+            for (i, b) in word.to_le_bytes().into_iter().enumerate() {
+                if let Some(x) = bytes.get_mut(at + i) {
+                    *x = b;
+                }
+            }
+        } else if let Some(x) = bytes.get_mut(at) {
+            *x ^= op;
         }
     }
 }
@@ -347,7 +395,14 @@ pub fn fmu_deserialize(data: &[u8]) {
             }
         }
         let mut bytes = state::encode(&fmu);
+        let reseal = input.u8() % 4 != 0;
         flip_bytes(&mut input, &mut bytes);
+        if reseal && bytes.len() >= state::HEADER_LEN {
+            // As in `state_decode`: a fresh CRC-32 of the payload (the
+            // header's last 4 bytes) lets flipped fields reach their checks.
+            let crc = stopgo_kernel::state::crc32(&bytes[state::HEADER_LEN..]);
+            bytes[state::HEADER_LEN - 4..state::HEADER_LEN].copy_from_slice(&crc.to_le_bytes());
+        }
         bytes
     };
     let Ok(mut fmu) = state::decode(&bytes) else {

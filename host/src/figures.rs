@@ -64,13 +64,27 @@ fn length_words(metres: f64) -> String {
 /// The road and its size in words: `Ring road 2.5 km, 100 vehicles` or
 /// `Open road, 100 followers`.
 pub fn road_words(plan: &Plan) -> String {
-    match plan.road {
-        Road::Ring { length } => format!(
-            "Ring road {}, {} vehicles",
-            length_words(length),
-            plan.vehicles
-        ),
-        Road::Open { .. } => format!("Open road, {} followers", plan.vehicles),
+    if plan
+        .swept
+        .iter()
+        .any(|k| matches!(*k, "vehicles" | "ring_length"))
+    {
+        // The size is swept: each chart's title names its setting.
+        return if plan.is_ring() {
+            "Ring road"
+        } else {
+            "Open road"
+        }
+        .into();
+    }
+    road_words_of(plan.road, plan.vehicles)
+}
+
+/// [`road_words`] of one road and vehicle count.
+pub fn road_words_of(road: Road, vehicles: usize) -> String {
+    match road {
+        Road::Ring { length } => format!("Ring road {}, {vehicles} vehicles", length_words(length)),
+        Road::Open { .. } => format!("Open road, {vehicles} followers"),
     }
 }
 
@@ -93,11 +107,32 @@ pub fn arm_words(arm: &Arm, vehicles: usize) -> String {
 /// The title of one run's figures: `Ring road 2.5 km, 100 vehicles, MAV 2 %
 /// (2 vehicles): run 0`.
 pub fn run_title(plan: &Plan, arm: usize, run: u64) -> String {
+    let setting = plan.setting(arm);
+    let road = if plan.is_sweep() {
+        // The swept road length or vehicle count is the arm's own.
+        format!(
+            "{} ({})",
+            road_words_of(setting.road, setting.vehicles),
+            setting.label()
+        )
+    } else {
+        road_words(plan)
+    };
     format!(
-        "{}, {}: run {run}",
-        road_words(plan),
-        arm_words(&plan.arms[arm], plan.vehicles)
+        "{road}, {}: run {run}",
+        arm_words(&plan.arms[arm], setting.vehicles)
     )
+}
+
+/// An arm in words with its swept values: `sigma=0.5 MAV 2 % (4 vehicles)`.
+pub fn arm_label_words(plan: &Plan, arm: usize) -> String {
+    let setting = plan.setting(arm);
+    let words = arm_words(&plan.arms[arm], setting.vehicles);
+    if setting.values.is_empty() {
+        words
+    } else {
+        format!("{} {words}", setting.label())
+    }
 }
 
 /// The title of a batch's curve charts, before the MPR and run count.
@@ -279,18 +314,21 @@ pub fn curve_figures(
     title: &str,
     summaries: &[ArmSummary],
 ) -> Result<Vec<(String, Figure)>> {
-    let n = plan.vehicles;
-    let mut mprs: Vec<f64> = Vec::new();
+    // One chart per setting of the swept fields and MPR, each with its
+    // setting's all-HV baseline.
+    let mut groups: Vec<(usize, Option<f64>)> = Vec::new();
     for a in plan.arms.iter().filter(|a| !a.is_baseline()) {
-        if !mprs.contains(&a.mpr) {
-            mprs.push(a.mpr);
+        if !groups.contains(&(a.setting, Some(a.mpr))) {
+            groups.push((a.setting, Some(a.mpr)));
         }
     }
-    let groups: Vec<Option<f64>> = if mprs.is_empty() {
-        vec![None]
-    } else {
-        mprs.iter().copied().map(Some).collect()
-    };
+    for (i, _) in plan.settings.iter().enumerate() {
+        if !groups.iter().any(|g| g.0 == i) {
+            groups.push((i, None));
+        }
+    }
+    groups.sort_by_key(|g| g.0);
+    let mprs_per_setting = |i: usize| groups.iter().filter(|g| g.0 == i && g.1.is_some()).count();
     let (x_label, y_label) = if plan.is_ring() {
         ("time (s)", "speed std across vehicles (m/s)")
     } else {
@@ -306,17 +344,21 @@ pub fn curve_figures(
         .fold(0.0_f64, f64::max);
     let y_range = (top > 0.0).then_some((0.0, 1.05 * top));
     let mut out = Vec::new();
-    for group in &groups {
+    for &(setting_index, group) in &groups {
+        let setting = &plan.settings[setting_index];
         let series: Vec<(VehicleKind, Series)> = plan
             .arms
             .iter()
+            .enumerate()
             .zip(summaries)
-            .filter(|(a, _)| a.is_baseline() || Some(a.mpr) == *group)
-            .map(|(a, s)| {
+            .filter(|((_, a), _)| {
+                a.setting == setting_index && (a.is_baseline() || Some(a.mpr) == group)
+            })
+            .map(|((arm, a), s)| {
                 let x = (0..s.curve.len())
                     .map(|p| {
                         if plan.is_ring() {
-                            p as f64 * plan.params.time_gap
+                            p as f64 * setting.params.time_gap
                         } else {
                             (p + 1) as f64
                         }
@@ -334,7 +376,11 @@ pub fn curve_figures(
                     a.kind
                 };
                 let series = Series {
-                    label: arm_words(a, n),
+                    label: if plan.settings.len() > 1 {
+                        arm_words(a, setting.vehicles)
+                    } else {
+                        arm_label_words(plan, arm)
+                    },
                     x,
                     y: s.curve.iter().map(|e| e.mean).collect(),
                     band,
@@ -346,13 +392,22 @@ pub fn curve_figures(
         let series = kind_series(series);
         let ci = if plan.runs > 1 { ", 95 % CI" } else { "" };
         let runs = if plan.runs == 1 { "run" } else { "runs" };
-        let (suffix, full_title) = match (group, groups.len()) {
-            (Some(m), 2..) => (
-                format!("_mpr{}pct", percent(*m)),
-                format!("{title}, MPR {} % ({} {runs}{ci})", percent(*m), plan.runs),
-            ),
-            _ => (String::new(), format!("{title} ({} {runs}{ci})", plan.runs)),
+        let mpr_charts = mprs_per_setting(setting_index);
+        let what = if setting.values.is_empty() {
+            title.to_string()
+        } else {
+            format!("{title}, {}", setting.label())
         };
+        let (mut suffix, full_title) = match (group, mpr_charts) {
+            (Some(m), 2..) => (
+                format!("_mpr{}pct", percent(m)),
+                format!("{what}, MPR {} % ({} {runs}{ci})", percent(m), plan.runs),
+            ),
+            _ => (String::new(), format!("{what} ({} {runs}{ci})", plan.runs)),
+        };
+        if !setting.values.is_empty() {
+            suffix = format!("_{}{suffix}", setting.file_label());
+        }
         let figure = line_chart(&LineChart {
             title: &full_title,
             x_label,

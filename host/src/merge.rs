@@ -258,7 +258,11 @@ pub fn read_batch(dirs: &[PathBuf]) -> Result<(Plan, Vec<RunResult>)> {
             }
             let slot = &mut slots[u as usize];
             if slot.is_none() {
-                *slot = Some(r.result);
+                // A sweep's shorter curves are padded to the longest in
+                // the checkpoint records (see `batch::curve_len`).
+                let mut result = r.result;
+                result.curve.truncate(plan.curve_len(r.arm as usize));
+                *slot = Some(result);
                 filed += 1;
             }
         }
@@ -306,6 +310,7 @@ pub fn cmd_merge(args: &MergeArgs) -> Result<()> {
     });
     write_metadata(&dir, &meta)?;
     print_headlines(&plan, &summaries);
+    crate::cli::print_waves(&plan, &outcome.results);
     println!(
         "merged {} shard(s) of batch {:016x}: {} runs; wrote {}",
         dirs.len(),

@@ -137,6 +137,84 @@ fn beta_continued_fraction(x: f64, a: f64, b: f64) -> f64 {
     h
 }
 
+/// km/h per m/s.
+pub const KMH_PER_MS: f64 = 3.6;
+
+/// The wave speed Sugiyama et al. (2008) observed on a real ring (22 cars
+/// on 230 m): about -20 km/h (docs/model.md §7.1).
+pub const SUGIYAMA_WAVE_KMH: f64 = -20.0;
+
+/// The wave speed of one arm's runs beside the two anchors of
+/// docs/model.md §7.1, all in km/h relative to the road (negative:
+/// upstream).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WaveSummary {
+    /// Mean and 95 % CI over the runs that had a wave to measure (`None`
+    /// when none had).
+    pub estimate: Option<Estimate>,
+    /// Runs with a wave to measure.
+    pub runs_with_wave: usize,
+    /// Runs in all.
+    pub runs: usize,
+    /// Newell's prediction in congestion, `-s_j / tau`.
+    pub newell_kmh: f64,
+    /// Sugiyama et al.'s observation, [`SUGIYAMA_WAVE_KMH`].
+    pub sugiyama_kmh: f64,
+}
+
+impl WaveSummary {
+    /// One line for a terminal or a table cell.
+    pub fn text(&self) -> String {
+        let measured = match self.estimate {
+            Some(e) if e.n > 1 => format!(
+                "{:.1} km/h (95 % CI {:.1} to {:.1})",
+                e.mean, e.ci_low, e.ci_high
+            ),
+            Some(e) => format!("{:.1} km/h", e.mean),
+            None => "none".to_string(),
+        };
+        format!(
+            "wave speed {measured}, {} of {} runs with a wave; Newell -s_j/tau = {:.1} km/h, \
+             Sugiyama et al. 2008 observed about {:.0} km/h",
+            self.runs_with_wave, self.runs, self.newell_kmh, self.sugiyama_kmh
+        )
+    }
+}
+
+/// The [`WaveSummary`] of runs whose wave speeds (m/s, `None` where a run
+/// had no wave) are `speeds`, in run-index order, on a road with jam
+/// spacing `jam_spacing` (m) and time gap `time_gap` (s).
+pub fn wave_summary(speeds: &[Option<f64>], jam_spacing: f64, time_gap: f64) -> WaveSummary {
+    let kmh: Vec<f64> = speeds.iter().flatten().map(|v| v * KMH_PER_MS).collect();
+    let estimate =
+        (!kmh.is_empty()).then(|| estimate(&kmh, t_quantile_975(kmh.len().saturating_sub(1))));
+    WaveSummary {
+        estimate,
+        runs_with_wave: kmh.len(),
+        runs: speeds.len(),
+        newell_kmh: -jam_spacing / time_gap * KMH_PER_MS,
+        sugiyama_kmh: SUGIYAMA_WAVE_KMH,
+    }
+}
+
+/// The [`WaveSummary`] of every arm of a batch (`results` by arm, then run
+/// index), with each arm's own jam spacing and time gap: what `mc` prints
+/// and what `paper`'s summary table can show.
+pub fn wave_summaries(
+    plan: &crate::plan::Plan,
+    results: &[Vec<crate::simulate::RunResult>],
+) -> Vec<WaveSummary> {
+    results
+        .iter()
+        .enumerate()
+        .map(|(arm, runs)| {
+            let p = plan.setting(arm).params;
+            let speeds: Vec<Option<f64>> = runs.iter().map(|r| r.wave_speed).collect();
+            wave_summary(&speeds, p.jam_spacing, p.time_gap)
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -169,5 +247,33 @@ mod tests {
         let single = estimate(&[7.0], f64::NAN);
         assert_eq!(single.mean, 7.0);
         assert!(single.std_error.is_nan());
+    }
+
+    #[test]
+    fn wave_summary_in_kmh_beside_the_anchors() {
+        let w = wave_summary(&[Some(-5.0), None, Some(-5.5)], 7.5, 1.5);
+        assert_eq!((w.runs_with_wave, w.runs), (2, 3));
+        let e = w.estimate.unwrap();
+        // (-18 - 19.8) / 2 km/h; sample sd 1.8/sqrt(2), se 0.9; t(0.975, 1).
+        assert!((e.mean + 18.9).abs() < 1e-12, "{}", e.mean);
+        assert!((e.std_error - 0.9).abs() < 1e-12, "{}", e.std_error);
+        assert!((e.ci_high - e.mean - 12.706_204_736_175 * 0.9).abs() < 1e-9);
+        assert_eq!(w.newell_kmh, -18.0);
+        assert_eq!(w.sugiyama_kmh, -20.0);
+        assert!(
+            w.text().starts_with("wave speed -18.9 km/h (95 % CI"),
+            "{}",
+            w.text()
+        );
+        let none = wave_summary(&[None, None], 7.5, 1.5);
+        assert!(none.estimate.is_none());
+        assert!(
+            none.text().starts_with("wave speed none, 0 of 2 runs"),
+            "{}",
+            none.text()
+        );
+        // Newell's -s_j / tau follows the parameters.
+        assert_eq!(wave_summary(&[], 10.0, 2.0).newell_kmh, -18.0);
+        assert_eq!(wave_summary(&[], 9.0, 1.5).newell_kmh, -21.6);
     }
 }

@@ -80,7 +80,7 @@ fn the_estimate_is_within_ten_percent_of_what_is_written() {
         for arm in 0..p.arms.len() {
             let (_, traj) = record(&p, arm, 0).unwrap();
             let actual = trajectories_csv(&traj).len() as f64;
-            let estimate = trajectories_estimate(&p) as f64;
+            let estimate = trajectories_estimate(&p, arm) as f64;
             assert!(
                 (estimate / actual - 1.0).abs() < 0.10,
                 "{text}: estimate {estimate} against {actual} bytes"
@@ -99,7 +99,7 @@ fn streamed_trajectories_are_the_bytes_of_the_in_memory_table() {
          runs = 2\nkinds = [\"HV\", \"MAV\", \"PCV\"]\nmpr = 0.25",
     ] {
         let p = plan(text);
-        assert_eq!(figure_stride(&p), 1, "small runs keep every state");
+        assert_eq!(figure_stride(&p, 0), 1, "small runs keep every state");
         for arm in 0..p.arms.len() {
             for run in 0..p.runs {
                 let path = dir.path().join(format!("t{arm}-{run}.csv"));
@@ -140,7 +140,7 @@ fn the_figures_copy_of_a_long_run_is_bounded() {
          warmup = 0\nruns = 1",
     );
     assert_eq!(p.steps, 10_000_000);
-    let stride = figure_stride(&p);
+    let stride = figure_stride(&p, 0);
     let kept = p.steps / stride + 2; // every stride-th state, and the last
     assert!(kept * 2048 <= FIGURE_STATES + 2 * 2048, "{stride} {kept}");
     assert!(kept >= 1000, "enough states to draw: {kept}");
@@ -149,7 +149,7 @@ fn the_figures_copy_of_a_long_run_is_bounded() {
         "road = \"ring\"\nring_length = 6000\nvehicles = 200\nhorizon = 150000\n\
          warmup = 0\nruns = 1",
     );
-    let kept = (p.steps + 1).div_ceil(figure_stride(&p)) + 1;
+    let kept = (p.steps + 1).div_ceil(figure_stride(&p, 0)) + 1;
     assert!((2048..=4097).contains(&kept), "{kept}");
 }
 
