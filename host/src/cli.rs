@@ -411,6 +411,7 @@ pub fn write_run_outputs(
         if figures.by_speed {
             let fig = space_time_figure(
                 plan,
+                arm,
                 &title,
                 &traj,
                 Colouring::BySpeed {
@@ -426,7 +427,7 @@ pub fn write_run_outputs(
             )?);
         }
         if figures.by_kind {
-            let fig = space_time_figure(plan, &title, &traj, Colouring::ByKind, &[], "")?;
+            let fig = space_time_figure(plan, arm, &title, &traj, Colouring::ByKind, &[], "")?;
             files.extend(write_figure(
                 dir,
                 &format!("{prefix}space_time_by_kind{suffix}"),
@@ -434,7 +435,7 @@ pub fn write_run_outputs(
             )?);
         }
         if figures.wave_fronts
-            && let Some(fig) = crate::figures::wave_front_figure(plan, &title, &traj)?
+            && let Some(fig) = crate::figures::wave_front_figure(plan, arm, &title, &traj)?
         {
             files.extend(write_figure(
                 dir,
@@ -443,7 +444,7 @@ pub fn write_run_outputs(
             )?);
         }
         if figures.speed_over_time {
-            let fig = speed_over_time_figure(plan, &title, &traj)?;
+            let fig = speed_over_time_figure(plan, arm, &title, &traj)?;
             files.extend(write_figure(
                 dir,
                 &format!("{prefix}speed_over_time{suffix}"),

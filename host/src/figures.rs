@@ -159,6 +159,7 @@ fn intelligent_kind(traj: &Trajectory) -> Option<VehicleKind> {
 /// over the trajectories.
 pub fn space_time_figure(
     plan: &Plan,
+    arm: usize,
     title: &str,
     traj: &Trajectory,
     colouring: Colouring,
@@ -176,7 +177,7 @@ pub fn space_time_figure(
             colour: v.kind.map(kind_colour),
         })
         .collect();
-    let ring_length = match plan.road {
+    let ring_length = match plan.setting(arm).road {
         Road::Ring { length } => Some(length),
         Road::Open { .. } => None,
     };
@@ -213,7 +214,12 @@ pub const CLOSE_UP_SECONDS: f64 = 300.0;
 /// about a metre per second, so over 1200 s it is 800 jumps in 1100 pixels
 /// and reads as a barcode; 200 steps in the same width read as a line, and
 /// the band beside it shows where the vehicle sits in the road's spread.
-pub fn speed_over_time_figure(plan: &Plan, title: &str, traj: &Trajectory) -> Result<Figure> {
+pub fn speed_over_time_figure(
+    plan: &Plan,
+    arm: usize,
+    title: &str,
+    traj: &Trajectory,
+) -> Result<Figure> {
     let followers: Vec<_> = traj.vehicles.iter().filter(|v| v.kind.is_some()).collect();
     let states = traj.time.len();
     let mut mean = Vec::with_capacity(states);
@@ -255,7 +261,7 @@ pub fn speed_over_time_figure(plan: &Plan, title: &str, traj: &Trajectory) -> Re
         });
     }
     let whole = [road(0..)];
-    let y_range = Some((0.0, plan.params.free_flow_speed));
+    let y_range = Some((0.0, plan.setting(arm).params.free_flow_speed));
     let close_up_title = format!(
         "the last {} s",
         crate::plot::tick_text(end - traj.time[from])
@@ -460,10 +466,12 @@ impl WaveFronts {
     }
 }
 
-/// Finds, pairs, chains and fits the wave fronts of `traj`, a run of `plan`
-/// recorded at every state (a strided copy has no fronts to find: `None`).
-pub fn wave_fronts(plan: &Plan, traj: &Trajectory) -> Option<WaveFronts> {
-    let params = &plan.params;
+/// Finds, pairs, chains and fits the wave fronts of `traj`, a run of `arm`
+/// of `plan` recorded at every state (a strided copy has no fronts to find:
+/// `None`).
+pub fn wave_fronts(plan: &Plan, arm: usize, traj: &Trajectory) -> Option<WaveFronts> {
+    let setting = plan.setting(arm);
+    let params = &setting.params;
     let time_gap = params.time_gap;
     let states = traj.time.len();
     let regular = traj
@@ -478,7 +486,7 @@ pub fn wave_fronts(plan: &Plan, traj: &Trajectory) -> Option<WaveFronts> {
     let slots: Vec<&crate::simulate::VehicleTrack> =
         traj.vehicles.iter().filter(|v| v.kind.is_some()).collect();
     let n = slots.len();
-    let ring_length = match plan.road {
+    let ring_length = match setting.road {
         Road::Ring { length } => Some(length),
         Road::Open { .. } => None,
     };
@@ -602,11 +610,17 @@ pub fn drawn_chains(waves: &WaveFronts, vehicles: usize) -> Vec<Front> {
 /// The space-time diagram of one run coloured by speed, with the longest
 /// fitted wave fronts of [`wave_fronts`] ([`drawn_chains`]) drawn over it;
 /// `None` when the run has no front to draw (free flow, or a strided copy).
-pub fn wave_front_figure(plan: &Plan, title: &str, traj: &Trajectory) -> Result<Option<Figure>> {
-    let Some(waves) = wave_fronts(plan, traj) else {
+pub fn wave_front_figure(
+    plan: &Plan,
+    arm: usize,
+    title: &str,
+    traj: &Trajectory,
+) -> Result<Option<Figure>> {
+    let Some(waves) = wave_fronts(plan, arm, traj) else {
         return Ok(None);
     };
-    let drawn = drawn_chains(&waves, plan.vehicles);
+    let setting = plan.setting(arm);
+    let drawn = drawn_chains(&waves, setting.vehicles);
     if drawn.is_empty() {
         return Ok(None);
     }
@@ -617,14 +631,15 @@ pub fn wave_front_figure(plan: &Plan, title: &str, traj: &Trajectory) -> Result<
         "the {} longest fitted wave fronts; the run's wave speed {measured}, \
          Newell's -s_j/tau {}",
         drawn.len(),
-        km_per_hour(plan.params.newell_wave_speed())
+        km_per_hour(setting.params.newell_wave_speed())
     );
     space_time_figure(
         plan,
+        arm,
         title,
         traj,
         Colouring::BySpeed {
-            max_speed: plan.params.free_flow_speed,
+            max_speed: setting.params.free_flow_speed,
         },
         &drawn,
         &label,
@@ -647,7 +662,7 @@ mod tests {
         let plan = exp5();
         for arm in 0..plan.arms.len() {
             let (_, traj) = record(&plan, arm, 0).unwrap();
-            let waves = wave_fronts(&plan, &traj).expect("every state recorded");
+            let waves = wave_fronts(&plan, arm, &traj).expect("every state recorded");
             let mut slot: Option<Box<HostSim>> = None;
             crate::simulate::simulate_in(&mut slot, &plan, arm, 0, |_| {}).unwrap();
             let m = slot.as_ref().unwrap().metrics();
@@ -663,7 +678,7 @@ mod tests {
         // Newell's -5 m/s (the test premise; the kernel's own tests bound the
         // estimate within 10 %).
         let (_, traj) = record(&plan, 0, 0).unwrap();
-        let waves = wave_fronts(&plan, &traj).unwrap();
+        let waves = wave_fronts(&plan, 0, &traj).unwrap();
         assert!(waves.fitted.len() >= 3, "{}", waves.fitted.len());
         for (f, _) in &waves.fitted {
             let slope = (f.end.1 - f.start.1) / (f.end.0 - f.start.0);
@@ -714,7 +729,7 @@ mod tests {
         )
         .unwrap();
         let (_, traj) = record(&plan, 0, 0).unwrap();
-        assert!(wave_fronts(&plan, &traj).unwrap().fronts.is_empty());
-        assert!(wave_front_figure(&plan, "t", &traj).unwrap().is_none());
+        assert!(wave_fronts(&plan, 0, &traj).unwrap().fronts.is_empty());
+        assert!(wave_front_figure(&plan, 0, "t", &traj).unwrap().is_none());
     }
 }

@@ -17,6 +17,7 @@ use crate::cli::{
 use crate::output::{float, metadata, now_utc, prepare_out_dir, write_atomic, write_metadata};
 use crate::plan::{Plan, percent};
 use crate::scenario::PlacementKind;
+use crate::simulate::RunResult;
 use crate::stats::{Estimate, estimate, t_quantile_975};
 use anyhow::{Context, Result};
 use std::fmt::Write as _;
@@ -268,7 +269,7 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
         let experiment = i as u32 + 1;
         let prefix = &prefixes[i];
         let t0 = Instant::now();
-        let headlines = match experiment {
+        let (headlines, waves) = match experiment {
             1 | 5 => single_runs(plan, &dir, prefix, experiment, &mut files)?,
             _ => {
                 let ck = checkpoint_path(&dir, prefix);
@@ -279,7 +280,11 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
                 let (summaries, written) = write_batch_outputs(plan, &dir, prefix, &outcome)?;
                 checkpoints.extend(outcome.checkpoint);
                 files.extend(written);
-                summaries.iter().map(|s: &ArmSummary| s.headline).collect()
+                let waves = wave_speeds_by_arm(&outcome.results);
+                (
+                    summaries.iter().map(|s: &ArmSummary| s.headline).collect(),
+                    waves,
+                )
             }
         };
         let seconds = t0.elapsed().as_secs_f64();
@@ -291,12 +296,9 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
         );
         timings.insert(plan.scenario.name.clone(), seconds.into());
         let mut experiment_rows = summary_rows(experiment, plan, &headlines);
-        if experiment == 5 {
-            // The ring's single runs: their wave speeds, from the kernel's
-            // estimator (the batches' runs do not carry it yet).
-            let waves = crate::simulate::wave_speeds(plan, 0)?;
-            let per_arm: Vec<Vec<Option<f64>>> = waves.into_iter().map(|w| vec![w]).collect();
-            set_wave_speeds(&mut experiment_rows, &per_arm);
+        if plan.is_ring() {
+            // Newell's and Sugiyama et al.'s wave speeds are ring anchors.
+            set_wave_speeds(&mut experiment_rows, &waves);
         }
         rows.extend(experiment_rows);
         experiments.push(metadata(plan, "paper")?);
@@ -350,14 +352,23 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
     Ok(())
 }
 
-/// Experiments 1 and 5: one run of each arm, drawn as trajectories.
+/// Each run's wave speed (m/s, `None` without a wave), by arm.
+fn wave_speeds_by_arm(results: &[Vec<RunResult>]) -> Vec<Vec<Option<f64>>> {
+    results
+        .iter()
+        .map(|runs| runs.iter().map(|r| r.wave_speed).collect())
+        .collect()
+}
+
+/// Experiments 1 and 5: one run of each arm, drawn as trajectories. Returns
+/// each arm's headline and its run's wave speed.
 fn single_runs(
     plan: &Plan,
     dir: &Path,
     prefix: &str,
     experiment: u32,
     files: &mut Vec<PathBuf>,
-) -> Result<Vec<Estimate>> {
+) -> Result<(Vec<Estimate>, Vec<Vec<Option<f64>>>)> {
     let figures = if experiment == 1 {
         RunFigures {
             by_speed: true,
@@ -378,10 +389,11 @@ fn single_runs(
     let runs = dir.join(format!("{prefix}runs.csv"));
     write_atomic(&runs, &crate::output::runs_csv(plan, &results, 0))?;
     files.push(runs);
-    Ok(results
+    let headlines = results
         .iter()
         .map(|r| estimate(&[r[0].headline()], t_quantile_975(0)))
-        .collect())
+        .collect();
+    Ok((headlines, wave_speeds_by_arm(&results)))
 }
 
 #[cfg(test)]

@@ -373,20 +373,6 @@ pub fn run_output_estimate(plan: &Plan, figures_per_arm: u64) -> u64 {
         .fold(0, u64::saturating_add)
 }
 
-/// The wave speed of run `run` of every arm (m/s, `None` where the run has
-/// no wave to measure), from the kernel's estimator (docs/model.md §7.1).
-/// For `stopgo paper`'s single-run experiments, whose [`RunResult`]s do not
-/// carry it; a run costs what it costs in the experiment itself.
-pub fn wave_speeds(plan: &Plan, run: u64) -> Result<Vec<Option<f64>>> {
-    let mut slot = None;
-    (0..plan.arms.len())
-        .map(|arm| {
-            simulate_in(&mut slot, plan, arm, run, |_| {})?;
-            Ok(slot.as_ref().and_then(|sim| sim.metrics().wave_speed()))
-        })
-        .collect()
-}
-
 /// The bare kernel stepping every run of the plan's first arm, with none of
 /// the host's bookkeeping (and, with `spread`, the ring's per-step metric):
 /// the baseline that the Monte Carlo benchmarks compare the host against.
