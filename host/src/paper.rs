@@ -117,9 +117,9 @@ pub const SUGIYAMA_WAVE_KMH: f64 = -20.0;
 fn wave_cell(wave: Option<&Estimate>, runs: usize) -> String {
     match wave {
         None => "no wave".into(),
-        Some(e) if e.ci_low.is_nan() => format!("{:.1} ({} of {runs} runs)", 3.6 * e.mean, e.n),
+        Some(e) if e.ci_low.is_nan() => format!("{:.2} ({} of {runs} runs)", 3.6 * e.mean, e.n),
         Some(e) => format!(
-            "{:.1} ({:.1} to {:.1}; {} of {runs} runs)",
+            "{:.2} ({:.2} to {:.2}; {} of {runs} runs)",
             3.6 * e.mean,
             3.6 * e.ci_low,
             3.6 * e.ci_high,
@@ -353,7 +353,10 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
 }
 
 /// Each run's wave speed (m/s, `None` without a wave), by arm.
-fn wave_speeds_by_arm(results: &[Vec<RunResult>]) -> Vec<Vec<Option<f64>>> {
+type WaveSpeeds = Vec<Vec<Option<f64>>>;
+
+/// Each run's wave speed (m/s, `None` without a wave), by arm.
+fn wave_speeds_by_arm(results: &[Vec<RunResult>]) -> WaveSpeeds {
     results
         .iter()
         .map(|runs| runs.iter().map(|r| r.wave_speed).collect())
@@ -368,7 +371,7 @@ fn single_runs(
     prefix: &str,
     experiment: u32,
     files: &mut Vec<PathBuf>,
-) -> Result<(Vec<Estimate>, Vec<Vec<Option<f64>>>)> {
+) -> Result<(Vec<Estimate>, WaveSpeeds)> {
     let figures = if experiment == 1 {
         RunFigures {
             by_speed: true,
@@ -433,10 +436,10 @@ mod tests {
             "{table}"
         );
         assert!(
-            table.contains("| -18.0 (-19.8 to -16.2; 3 of 3 runs) |"),
+            table.contains("| -18.00 (-19.79 to -16.21; 3 of 3 runs) |"),
             "mean -5 m/s = -18 km/h, t(2) = 4.303 times 0.2/sqrt(3) m/s: {table}"
         );
-        assert!(table.contains("| -19.8 (1 of 3 runs) |"), "{table}");
+        assert!(table.contains("| -19.80 (1 of 3 runs) |"), "{table}");
         set_wave_speeds(&mut rows[1..], &[vec![None, None, None]]);
         assert!(summary_markdown(&rows, "").contains("| no wave |"));
     }
