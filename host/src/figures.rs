@@ -159,6 +159,7 @@ fn intelligent_kind(traj: &Trajectory) -> Option<VehicleKind> {
 /// over the trajectories.
 pub fn space_time_figure(
     plan: &Plan,
+    arm: usize,
     title: &str,
     traj: &Trajectory,
     colouring: Colouring,
@@ -176,7 +177,7 @@ pub fn space_time_figure(
             colour: v.kind.map(kind_colour),
         })
         .collect();
-    let ring_length = match plan.road {
+    let ring_length = match plan.setting(arm).road {
         Road::Ring { length } => Some(length),
         Road::Open { .. } => None,
     };
@@ -213,7 +214,12 @@ pub const CLOSE_UP_SECONDS: f64 = 300.0;
 /// about a metre per second, so over 1200 s it is 800 jumps in 1100 pixels
 /// and reads as a barcode; 200 steps in the same width read as a line, and
 /// the band beside it shows where the vehicle sits in the road's spread.
-pub fn speed_over_time_figure(plan: &Plan, title: &str, traj: &Trajectory) -> Result<Figure> {
+pub fn speed_over_time_figure(
+    plan: &Plan,
+    arm: usize,
+    title: &str,
+    traj: &Trajectory,
+) -> Result<Figure> {
     let followers: Vec<_> = traj.vehicles.iter().filter(|v| v.kind.is_some()).collect();
     let states = traj.time.len();
     let mut mean = Vec::with_capacity(states);
@@ -255,7 +261,7 @@ pub fn speed_over_time_figure(plan: &Plan, title: &str, traj: &Trajectory) -> Re
         });
     }
     let whole = [road(0..)];
-    let y_range = Some((0.0, plan.params.free_flow_speed));
+    let y_range = Some((0.0, plan.setting(arm).params.free_flow_speed));
     let close_up_title = format!(
         "the last {} s",
         crate::plot::tick_text(end - traj.time[from])
@@ -421,8 +427,12 @@ pub fn curve_figures(
 }
 
 /// Fewest braking fronts a chain needs to be drawn as a fitted wave front:
-/// ten vehicles, 15 s at the default time gap, long enough to read its slope.
+/// ten vehicles, 15 s at the default time gap, long enough to read its slope
+/// (see [`drawn_chains`] for the figure's own, stricter choice).
 pub const MIN_CHAIN_FRONTS: usize = 10;
+
+/// Most fitted fronts a figure draws: the longest ones.
+pub const MAX_DRAWN_FRONTS: usize = 16;
 
 /// The braking fronts of one recorded run, found and paired exactly as the
 /// kernel's wave-speed estimator does ([`stopgo_kernel::wave`], docs/model.md
@@ -435,8 +445,9 @@ pub struct WaveFronts {
     /// Every pair `(leader front, follower front, dx, dt)`, indices into
     /// `fronts`, in the order the kernel sums them.
     pub pairs: Vec<(usize, usize, f64, f64)>,
-    /// One fitted line per chain of at least [`MIN_CHAIN_FRONTS`] fronts.
-    pub fitted: Vec<Front>,
+    /// One fitted line per chain of at least [`MIN_CHAIN_FRONTS`] fronts,
+    /// with the chain's number of fronts, in the order the chains start.
+    pub fitted: Vec<(Front, usize)>,
 }
 
 impl WaveFronts {
@@ -455,10 +466,12 @@ impl WaveFronts {
     }
 }
 
-/// Finds, pairs, chains and fits the wave fronts of `traj`, a run of `plan`
-/// recorded at every state (a strided copy has no fronts to find: `None`).
-pub fn wave_fronts(plan: &Plan, traj: &Trajectory) -> Option<WaveFronts> {
-    let params = &plan.params;
+/// Finds, pairs, chains and fits the wave fronts of `traj`, a run of `arm`
+/// of `plan` recorded at every state (a strided copy has no fronts to find:
+/// `None`).
+pub fn wave_fronts(plan: &Plan, arm: usize, traj: &Trajectory) -> Option<WaveFronts> {
+    let setting = plan.setting(arm);
+    let params = &setting.params;
     let time_gap = params.time_gap;
     let states = traj.time.len();
     let regular = traj
@@ -473,7 +486,7 @@ pub fn wave_fronts(plan: &Plan, traj: &Trajectory) -> Option<WaveFronts> {
     let slots: Vec<&crate::simulate::VehicleTrack> =
         traj.vehicles.iter().filter(|v| v.kind.is_some()).collect();
     let n = slots.len();
-    let ring_length = match plan.road {
+    let ring_length = match setting.road {
         Road::Ring { length } => Some(length),
         Road::Open { .. } => None,
     };
@@ -534,7 +547,7 @@ pub fn wave_fronts(plan: &Plan, traj: &Trajectory) -> Option<WaveFronts> {
 /// centroid of its fronts, from its first front's time to its last's.
 /// Positions along a chain are made continuous across the ring's seam (each
 /// link adds its `dx`), so that the drawn line wraps with the trajectories.
-fn fit_chains(fronts: &[wave::Front], pairs: &[(usize, usize, f64, f64)]) -> Vec<Front> {
+fn fit_chains(fronts: &[wave::Front], pairs: &[(usize, usize, f64, f64)]) -> Vec<(Front, usize)> {
     let mut next: Vec<Option<(usize, f64, f64)>> = vec![None; fronts.len()];
     let mut has_previous = vec![false; fronts.len()];
     for &(leader, follower, dx, dt) in pairs {
@@ -566,10 +579,11 @@ fn fit_chains(fronts: &[wave::Front], pairs: &[(usize, usize, f64, f64)]) -> Vec
         let t_mean = points.iter().map(|p| p.0).sum::<f64>() / count;
         let x_mean = points.iter().map(|p| p.1).sum::<f64>() / count;
         let line = |t: f64| (t, x_mean + slope * (t - t_mean));
-        fitted.push(Front {
+        let front = Front {
             start: line(points[0].0),
             end: line(points[points.len() - 1].0),
-        });
+        };
+        fitted.push((front, points.len()));
     }
     fitted
 }
@@ -579,31 +593,55 @@ pub fn km_per_hour(speed: f64) -> String {
     format!("{:.1} km/h", speed * 3.6 + 0.0)
 }
 
-/// The space-time diagram of one run coloured by speed, with the fitted
-/// wave fronts of [`wave_fronts`] drawn over it; `None` when the run has no
-/// front to draw (free flow, or a strided copy).
-pub fn wave_front_figure(plan: &Plan, title: &str, traj: &Trajectory) -> Result<Option<Figure>> {
-    let Some(waves) = wave_fronts(plan, traj) else {
+/// The fitted fronts a figure draws: the chains that cross at least half
+/// the vehicles (a wave that has passed down half the road, where its slope
+/// is unmistakable), at most the [`MAX_DRAWN_FRONTS`] longest. On the 2.5 km
+/// ring in stop-and-go the fronts form about 500 chains, most of them short
+/// pieces where a wave briefly weakened above the threshold; drawing them
+/// all covers the trajectories in black.
+pub fn drawn_chains(waves: &WaveFronts, vehicles: usize) -> Vec<Front> {
+    let least = MIN_CHAIN_FRONTS.max(vehicles / 2);
+    let mut long: Vec<&(Front, usize)> = waves.fitted.iter().filter(|f| f.1 >= least).collect();
+    long.sort_by_key(|f| std::cmp::Reverse(f.1));
+    long.truncate(MAX_DRAWN_FRONTS);
+    long.into_iter().map(|f| f.0).collect()
+}
+
+/// The space-time diagram of one run coloured by speed, with the longest
+/// fitted wave fronts of [`wave_fronts`] ([`drawn_chains`]) drawn over it;
+/// `None` when the run has no front to draw (free flow, or a strided copy).
+pub fn wave_front_figure(
+    plan: &Plan,
+    arm: usize,
+    title: &str,
+    traj: &Trajectory,
+) -> Result<Option<Figure>> {
+    let Some(waves) = wave_fronts(plan, arm, traj) else {
         return Ok(None);
     };
-    if waves.fitted.is_empty() {
+    let setting = plan.setting(arm);
+    let drawn = drawn_chains(&waves, setting.vehicles);
+    if drawn.is_empty() {
         return Ok(None);
     }
     let measured = waves
         .wave_speed()
         .map_or("too few fronts to measure".to_string(), km_per_hour);
     let label = format!(
-        "fitted wave fronts: this run {measured}; Newell's -s_j/tau {}",
-        km_per_hour(plan.params.newell_wave_speed())
+        "the {} longest fitted wave fronts; the run's wave speed {measured}, \
+         Newell's -s_j/tau {}",
+        drawn.len(),
+        km_per_hour(setting.params.newell_wave_speed())
     );
     space_time_figure(
         plan,
+        arm,
         title,
         traj,
         Colouring::BySpeed {
-            max_speed: plan.params.free_flow_speed,
+            max_speed: setting.params.free_flow_speed,
         },
-        &waves.fitted,
+        &drawn,
         &label,
     )
     .map(Some)
@@ -624,7 +662,7 @@ mod tests {
         let plan = exp5();
         for arm in 0..plan.arms.len() {
             let (_, traj) = record(&plan, arm, 0).unwrap();
-            let waves = wave_fronts(&plan, &traj).expect("every state recorded");
+            let waves = wave_fronts(&plan, arm, &traj).expect("every state recorded");
             let mut slot: Option<Box<HostSim>> = None;
             crate::simulate::simulate_in(&mut slot, &plan, arm, 0, |_| {}).unwrap();
             let m = slot.as_ref().unwrap().metrics();
@@ -640,9 +678,9 @@ mod tests {
         // Newell's -5 m/s (the test premise; the kernel's own tests bound the
         // estimate within 10 %).
         let (_, traj) = record(&plan, 0, 0).unwrap();
-        let waves = wave_fronts(&plan, &traj).unwrap();
+        let waves = wave_fronts(&plan, 0, &traj).unwrap();
         assert!(waves.fitted.len() >= 3, "{}", waves.fitted.len());
-        for f in &waves.fitted {
+        for (f, _) in &waves.fitted {
             let slope = (f.end.1 - f.start.1) / (f.end.0 - f.start.0);
             assert!((-7.0..=-3.0).contains(&slope), "{slope} m/s");
         }
@@ -673,8 +711,9 @@ mod tests {
         pairs.push((10, 11, -7.5, 1.5));
         let fitted = fit_chains(&fronts, &pairs);
         assert_eq!(fitted.len(), 1);
-        assert_eq!(fitted[0].start, (100.0, 1000.0));
-        assert_eq!(fitted[0].end, (113.5, 932.5));
+        assert_eq!(fitted[0].0.start, (100.0, 1000.0));
+        assert_eq!(fitted[0].0.end, (113.5, 932.5));
+        assert_eq!(fitted[0].1, 10);
     }
 
     #[test]
@@ -690,7 +729,7 @@ mod tests {
         )
         .unwrap();
         let (_, traj) = record(&plan, 0, 0).unwrap();
-        assert!(wave_fronts(&plan, &traj).unwrap().fronts.is_empty());
-        assert!(wave_front_figure(&plan, "t", &traj).unwrap().is_none());
+        assert!(wave_fronts(&plan, 0, &traj).unwrap().fronts.is_empty());
+        assert!(wave_front_figure(&plan, 0, "t", &traj).unwrap().is_none());
     }
 }
