@@ -174,6 +174,7 @@ impl Sigma {
         let (first, last) = (points[0], points[points.len() - 1]);
         // `!(speed > first)` also takes a NaN speed (only a corrupt state,
         // refused by decode's checks, can hold one) to the first point.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
         if !(speed > first.0) {
             return first.1;
         }

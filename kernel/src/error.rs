@@ -70,6 +70,8 @@ pub enum Field {
     LeaderSpeed,
     /// First step of the metric window (the host's `warmup` in steps).
     WarmupSteps,
+    /// Number of runs in one lock-step group ([`Lanes`](crate::Lanes)).
+    Runs,
 }
 
 impl Field {
@@ -89,6 +91,7 @@ impl Field {
             Self::Positions => "positions",
             Self::LeaderSpeed => "leader_speed",
             Self::WarmupSteps => "warmup_steps",
+            Self::Runs => "runs",
         }
     }
 }

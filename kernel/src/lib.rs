@@ -58,6 +58,7 @@ compile_error!(
 pub mod config;
 pub mod error;
 pub mod guard;
+pub mod lanes;
 mod math;
 pub mod metrics;
 pub mod noise;
@@ -79,6 +80,7 @@ pub use config::{
     Sigma, VehicleKind, check_leader_speed,
 };
 pub use error::{ConfigError, Field, StateError};
+pub use lanes::{Lane, Lanes, Lanes4, Lanes8};
 pub use metrics::Metrics;
 pub use sim::{OVERLAP_TOLERANCE, Sim};
 pub use time::{STEP_TOLERANCE, whole_steps};

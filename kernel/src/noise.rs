@@ -90,21 +90,48 @@ pub(crate) fn unit_open_closed(bits: u64) -> f64 {
 /// One standard normal draw (ziggurat; see the module docs).
 #[inline]
 pub fn standard_normal<R: Rng>(rng: &mut R) -> f64 {
+    let bits = rng.next_u64();
+    let (value, accepted) = ziggurat_fast(bits);
+    if accepted {
+        value
+    } else {
+        ziggurat_slow(rng, bits)
+    }
+}
+
+/// The ziggurat's fast path for one 64-bit draw: the signed value and
+/// whether it is accepted (it lies inside its layer's rectangle). Branch-free,
+/// so that the lock-step kernel ([`crate::lanes`]) evaluates it for all lanes
+/// at once; [`standard_normal`] and the lock-step kernel share it.
+#[inline(always)]
+pub(crate) fn ziggurat_fast(bits: u64) -> (f64, bool) {
+    let layer = (bits & 0xff) as usize;
+    // Bit 8 becomes the sign bit: branch-free, since a random sign is
+    // the one branch no predictor can learn.
+    let sign = (bits & 0x100) << 55;
+    let x = unit_closed_open(bits) * ZIG_X[layer];
+    (f64::from_bits(x.to_bits() ^ sign), x < ZIG_X[layer + 1])
+}
+
+/// The rest of a draw whose first word `bits` missed the fast path: the
+/// wedge or the tail of its layer, and when the wedge rejects, fresh draws
+/// from `rng` until one is accepted.
+#[cold]
+pub(crate) fn ziggurat_slow<R: Rng>(rng: &mut R, mut bits: u64) -> f64 {
     loop {
-        let bits = rng.next_u64();
         let layer = (bits & 0xff) as usize;
-        // Bit 8 becomes the sign bit: branch-free, since a random sign is
-        // the one branch no predictor can learn.
         let sign = (bits & 0x100) << 55;
         let x = unit_closed_open(bits) * ZIG_X[layer];
-        if x < ZIG_X[layer + 1] {
-            return f64::from_bits(x.to_bits() ^ sign);
-        }
         let value = if layer == 0 {
             tail(rng)
         } else if in_wedge(rng, layer, x) {
             x
         } else {
+            bits = rng.next_u64();
+            let (value, accepted) = ziggurat_fast(bits);
+            if accepted {
+                return value;
+            }
             continue;
         };
         return f64::from_bits(value.to_bits() ^ sign);

@@ -267,12 +267,16 @@ impl<const CAP: usize> Sim<CAP> {
         let desired = &mut self.scratch.desired[..n];
         desired.copy_from_slice(spacing);
         for &slot in &self.coupled {
-            desired[slot] = match self.kinds[slot] {
-                VehicleKind::Mav => anticipated_spacing(spacing, slot, p.anticipation_depth, ring),
-                VehicleKind::Pcv | VehicleKind::Pcav => self.group_spacing,
-                VehicleKind::Fcv | VehicleKind::Fcav => self.mean_spacing,
-                VehicleKind::Hv | VehicleKind::Av => spacing[slot],
-            };
+            desired[slot] = desired_spacing(
+                &p,
+                self.kinds[slot],
+                slot,
+                n,
+                ring,
+                |i| spacing[i],
+                self.group_spacing,
+                self.mean_spacing,
+            );
         }
         let before = &mut self.scratch.before[..n];
         before.copy_from_slice(&self.speed[..n]);
@@ -358,21 +362,10 @@ impl<const CAP: usize> Sim<CAP> {
         // The group is fixed at placement; skip the pass when there is none.
         if self.group_size > 0 {
             let members = self.kinds.iter().zip(self.spacing.iter());
-            let mut group_sum = 0.0;
-            let mut group_min = f64::INFINITY;
-            for (_, &s) in members.filter(|(k, _)| k.is_partially_connected()) {
-                group_sum += s;
-                group_min = min(s, group_min);
-            }
-            self.group_spacing = match p.group_aggregation {
-                GroupAggregation::Mean => group_sum / self.group_size as f64,
-                GroupAggregation::Min => group_min,
-            };
+            let group = members.filter(|(k, _)| k.is_partially_connected());
+            self.group_spacing = group_spacing(p, self.group_size, group.map(|(_, &s)| s));
         }
-        self.mean_spacing = match self.road {
-            Road::Ring { length } => length / n as f64,
-            Road::Open { .. } => (self.leader_position - self.position[n - 1]) / n as f64,
-        };
+        self.mean_spacing = mean_spacing(self.road, self.leader_position, self.position[n - 1], n);
     }
 
     /// Number of steps taken.
@@ -547,18 +540,73 @@ pub(crate) fn update(
     counts
 }
 
-/// Desired spacing of a MAV in slot `i`: the mean of its own spacing and
-/// those of its `depth - 1` nearest leaders, summed front-most last so that
-/// `depth = 2` is exactly `(s[n] + s[n-1]) / 2`. On the open road the leader
-/// has no spacing, so slots near the front average over fewer terms.
+/// Desired spacing of the vehicle of kind `kind` in slot `slot` of `n`
+/// (docs/model.md §3), with `spacing(i)` the spacing of slot `i` at `t` and
+/// the step's group aggregate and mean spacing. Written once for [`Sim`] and
+/// the lock-step kernel ([`crate::lanes`]), which keeps spacings per lane.
 #[inline]
-fn anticipated_spacing(spacing: &[f64], i: usize, depth: usize, ring: bool) -> f64 {
-    let n = spacing.len();
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn desired_spacing(
+    p: &Params,
+    kind: VehicleKind,
+    slot: usize,
+    n: usize,
+    ring: bool,
+    spacing: impl Fn(usize) -> f64,
+    group_spacing: f64,
+    mean_spacing: f64,
+) -> f64 {
+    match kind {
+        VehicleKind::Mav => anticipated_spacing(spacing, n, slot, p.anticipation_depth, ring),
+        VehicleKind::Pcv | VehicleKind::Pcav => group_spacing,
+        VehicleKind::Fcv | VehicleKind::Fcav => mean_spacing,
+        VehicleKind::Hv | VehicleKind::Av => spacing(slot),
+    }
+}
+
+/// The partially connected group's aggregate spacing from its members'
+/// spacings in slot order (`size` of them): their mean or their minimum.
+#[inline]
+pub(crate) fn group_spacing(p: &Params, size: usize, members: impl Iterator<Item = f64>) -> f64 {
+    let mut group_sum = 0.0;
+    let mut group_min = f64::INFINITY;
+    for s in members {
+        group_sum += s;
+        group_min = min(s, group_min);
+    }
+    match p.group_aggregation {
+        GroupAggregation::Mean => group_sum / size as f64,
+        GroupAggregation::Min => group_min,
+    }
+}
+
+/// The mean spacing `s_bar` of the whole road: `L / N` on the ring, the
+/// extent from the last follower to the leader over `N` on the open road.
+#[inline]
+pub(crate) fn mean_spacing(road: Road, leader_position: f64, last_position: f64, n: usize) -> f64 {
+    match road {
+        Road::Ring { length } => length / n as f64,
+        Road::Open { .. } => (leader_position - last_position) / n as f64,
+    }
+}
+
+/// Desired spacing of a MAV in slot `i` of `n`: the mean of its own spacing
+/// and those of its `depth - 1` nearest leaders, summed front-most last so
+/// that `depth = 2` is exactly `(s[n] + s[n-1]) / 2`. On the open road the
+/// leader has no spacing, so slots near the front average over fewer terms.
+#[inline]
+fn anticipated_spacing(
+    spacing: impl Fn(usize) -> f64,
+    n: usize,
+    i: usize,
+    depth: usize,
+    ring: bool,
+) -> f64 {
     let terms = if ring { depth } else { depth.min(i + 1) };
-    let mut sum = spacing[i];
+    let mut sum = spacing(i);
     for j in 1..terms {
         let leader = if j <= i { i - j } else { i + n - j };
-        sum += spacing[leader];
+        sum += spacing(leader);
     }
     sum / terms as f64
 }

@@ -93,12 +93,29 @@ pub fn braking_front(
     before: f64,
     after: f64,
 ) -> (bool, Option<f64>) {
-    if armed && before >= thresholds.speed && after < thresholds.speed {
-        let fraction = (before - thresholds.speed) / (before - after);
-        (false, Some(fraction))
+    if crosses_front(thresholds, armed, before, after) {
+        (false, Some(front_fraction(thresholds, before, after)))
     } else {
         (armed || after >= thresholds.rearm, None)
     }
+}
+
+/// Whether [`braking_front`] finds a front: `armed && before >= threshold >
+/// after`. Branch-free, so the lock-step kernel tests all lanes at once.
+#[inline(always)]
+pub(crate) fn crosses_front(
+    thresholds: &FrontThresholds,
+    armed: bool,
+    before: f64,
+    after: f64,
+) -> bool {
+    armed & (before >= thresholds.speed) & (after < thresholds.speed)
+}
+
+/// The fraction of the step at which a front was crossed (see [`braking_front`]).
+#[inline(always)]
+pub(crate) fn front_fraction(thresholds: &FrontThresholds, before: f64, after: f64) -> f64 {
+    (before - thresholds.speed) / (before - after)
 }
 
 /// Where and when a vehicle crossed a front.
