@@ -100,7 +100,9 @@ pub struct Lanes<const CAP: usize, const L: usize> {
     overlaps: [u64; L],
     stopped_vehicle_steps: [u64; L],
     vehicle_steps: u64,
-    front_armed: [[bool; L]; CAP],
+    /// 1 where a slot is armed for its next braking front, else 0 (a
+    /// 64-bit flag, so that it vectorises with the speeds).
+    front_armed: [[u64; L]; CAP],
     /// Each slot's latest braking front: its time and position ([`NO_FRONT`] before the first).
     front_time: [[f64; L]; CAP],
     front_position: [[f64; L]; CAP],
@@ -187,7 +189,7 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
             overlaps: [0; L],
             stopped_vehicle_steps: [0; L],
             vehicle_steps: 0,
-            front_armed: [[false; L]; CAP],
+            front_armed: [[0; L]; CAP],
             front_time: [[NO_FRONT.time; L]; CAP],
             front_position: [[NO_FRONT.position; L]; CAP],
             wave_dx: [0.0; L],
@@ -252,7 +254,7 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
         for i in 0..n {
             self.speed_mean[i] = [0.0; L];
             self.speed_m2[i] = [0.0; L];
-            self.front_armed[i] = [thresholds.armed_at(speed0); L];
+            self.front_armed[i] = [u64::from(thresholds.armed_at(speed0)); L];
             self.front_time[i] = [NO_FRONT.time; L];
             self.front_position[i] = [NO_FRONT.position; L];
         }
@@ -396,26 +398,28 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
             (self.wave_dx, self.wave_dt, self.wave_pairs);
         // Which lanes crossed a front in the current slot, and in slot 0
         // (whose front pairs across the seam after the loop).
-        let mut fired = [false; L];
-        let mut first_fired = [false; L];
+        let mut first_fired = [0u64; L];
+        // Rows are copied into locals, worked on and stored back: locals
+        // cannot alias, which is what lets the compiler vectorise the lanes.
+        let mut ahead_position = [0.0; L];
+        let mut leader_time = [NO_FRONT.time; L];
+        let mut leader_position = [NO_FRONT.position; L];
         for i in 0..n {
             let after = self.next_speed[i];
             let before = self.speed[i];
-            let (leader_time, leader_position) = if i > 0 {
-                (self.front_time[i - 1], self.front_position[i - 1])
-            } else {
-                ([NO_FRONT.time; L], [NO_FRONT.position; L])
-            };
-            let position = &mut self.position[i];
-            let armed = &mut self.front_armed[i];
-            let (front_time, front_position) =
-                (&mut self.front_time[i], &mut self.front_position[i]);
+            let mut position = self.position[i];
+            let mut armed = self.front_armed[i];
+            let mut front_time = self.front_time[i];
+            let mut front_position = self.front_position[i];
+            let mut fired = [0u64; L];
+            let has_leader = i > 0;
             for j in 0..L {
                 let v = after[j];
                 stopped[j] += u64::from(v == 0.0);
                 position[j] += time_gap * v;
-                let fires = crosses_front(&thresholds, armed[j], before[j], v);
-                armed[j] = !fires & (armed[j] | (v >= thresholds.rearm));
+                let was_armed = armed[j] != 0;
+                let fires = crosses_front(&thresholds, was_armed, before[j], v);
+                armed[j] = u64::from(!fires & (was_armed | (v >= thresholds.rearm)));
                 // Computed for every lane, kept only where a front fired.
                 let fraction = front_fraction(&thresholds, before[j], v);
                 let crossed = Front::at(steps, fraction, position[j], v, time_gap);
@@ -424,12 +428,12 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
                     position: leader_position[j],
                 };
                 let (dx, dt, paired) = pair_parts(leader, crossed, time_gap);
-                let paired = fires & paired & (i > 0);
+                let paired = fires & paired & has_leader;
                 // Adding +0 leaves a sum that is never -0 as it is.
                 wave_dx[j] += if paired { dx } else { 0.0 };
                 wave_dt[j] += if paired { dt } else { 0.0 };
                 wave_pairs[j] += u64::from(paired);
-                fired[j] = fires;
+                fired[j] = u64::from(fires);
                 front_time[j] = if fires { crossed.time } else { front_time[j] };
                 front_position[j] = if fires {
                     crossed.position
@@ -439,25 +443,33 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
             }
             if i == 0 {
                 first_fired = fired;
-            }
-            self.speed[i] = after;
-            if i > 0 {
-                let (ahead, back) = (self.position[i - 1], self.position[i]);
-                let spacing = &mut self.spacing[i];
+            } else {
+                let mut spacing = [0.0; L];
                 for j in 0..L {
-                    spacing[j] = ahead[j] - back[j];
+                    spacing[j] = ahead_position[j] - position[j];
                     min_spacing[j] = min(spacing[j], min_spacing[j]);
                     overlaps[j] += u64::from(spacing[j] < overlap_below);
                 }
+                self.spacing[i] = spacing;
             }
             if record {
-                let (mean, m2) = (&mut self.speed_mean[i], &mut self.speed_m2[i]);
+                let (mut mean, mut m2) = (self.speed_mean[i], self.speed_m2[i]);
                 for j in 0..L {
                     let delta = after[j] - mean[j];
                     mean[j] += delta * inv_count;
                     m2[j] += delta * (after[j] - mean[j]);
                 }
+                self.speed_mean[i] = mean;
+                self.speed_m2[i] = m2;
             }
+            self.speed[i] = after;
+            self.position[i] = position;
+            self.front_armed[i] = armed;
+            self.front_time[i] = front_time;
+            self.front_position[i] = front_position;
+            ahead_position = position;
+            leader_time = front_time;
+            leader_position = front_position;
         }
         // Slot 0's spacing needs the new position of the slot ahead of it.
         let ahead = match self.road {
@@ -472,7 +484,7 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
         }
         if let Road::Ring { length } = self.road {
             for j in 0..L {
-                if !first_fired[j] {
+                if first_fired[j] == 0 {
                     continue;
                 }
                 let crossed = Front {
@@ -757,7 +769,7 @@ impl<const CAP: usize, const L: usize> Lane<'_, CAP, L> {
         for i in 0..lanes.vehicles {
             let _ = m.speed_mean.push(lanes.speed_mean[i][j]);
             let _ = m.speed_m2.push(lanes.speed_m2[i][j]);
-            let _ = m.front_armed.push(lanes.front_armed[i][j]);
+            let _ = m.front_armed.push(lanes.front_armed[i][j] != 0);
             let _ = m.front.push(Front {
                 time: lanes.front_time[i][j],
                 position: lanes.front_position[i][j],
