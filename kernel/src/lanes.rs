@@ -47,9 +47,7 @@ use crate::placement::place;
 use crate::sim::{
     OVERLAP_TOLERANCE, desired_spacing, group_spacing, mean_spacing, unguarded_speed,
 };
-use crate::wave::{
-    Front, FrontThresholds, NO_FRONT, crosses_front, front_fraction, pair, pair_parts,
-};
+use crate::wave::{Front, FrontThresholds, NO_FRONT, crosses_front, front_fraction, pair};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -100,12 +98,8 @@ pub struct Lanes<const CAP: usize, const L: usize> {
     overlaps: [u64; L],
     stopped_vehicle_steps: [u64; L],
     vehicle_steps: u64,
-    /// 1 where a slot is armed for its next braking front, else 0 (a
-    /// 64-bit flag, so that it vectorises with the speeds).
-    front_armed: [[u64; L]; CAP],
-    /// Each slot's latest braking front: its time and position ([`NO_FRONT`] before the first).
-    front_time: [[f64; L]; CAP],
-    front_position: [[f64; L]; CAP],
+    front_armed: [[bool; L]; CAP],
+    front: [[Front; L]; CAP],
     wave_dx: [f64; L],
     wave_dt: [f64; L],
     wave_pairs: [u64; L],
@@ -189,9 +183,8 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
             overlaps: [0; L],
             stopped_vehicle_steps: [0; L],
             vehicle_steps: 0,
-            front_armed: [[0; L]; CAP],
-            front_time: [[NO_FRONT.time; L]; CAP],
-            front_position: [[NO_FRONT.position; L]; CAP],
+            front_armed: [[false; L]; CAP],
+            front: [[NO_FRONT; L]; CAP],
             wave_dx: [0.0; L],
             wave_dt: [0.0; L],
             wave_pairs: [0; L],
@@ -254,9 +247,8 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
         for i in 0..n {
             self.speed_mean[i] = [0.0; L];
             self.speed_m2[i] = [0.0; L];
-            self.front_armed[i] = [u64::from(thresholds.armed_at(speed0)); L];
-            self.front_time[i] = [NO_FRONT.time; L];
-            self.front_position[i] = [NO_FRONT.position; L];
+            self.front_armed[i] = [thresholds.armed_at(speed0); L];
+            self.front[i] = [NO_FRONT; L];
         }
         self.wave_dx = [0.0; L];
         self.wave_dt = [0.0; L];
@@ -363,155 +355,82 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
             activations[j] += resolution.activations;
             self.guard_fallbacks[j] += u64::from(resolution.fallback);
         }
+        // Move, count stops, detect the braking fronts (state at t in
+        // `speed`, at t + tau in `next_speed`), then take the new speeds.
         if !ring {
             self.leader_position += p.time_gap * self.leader_speed;
         }
         self.steps += 1;
         self.vehicle_steps += n as u64;
-        self.advance(&activations);
-    }
-
-    /// The rest of the step once the final new speeds are in `next_speed`,
-    /// fused into one pass over the slots, front to back: move, count stops,
-    /// detect and pair the braking fronts (branch-free, all lanes at once),
-    /// take the new speeds, refresh the spacings, the minimum spacing and
-    /// overlaps, and the speed window. Then the seam's front pair, group
-    /// aggregates and `sigma(v)`. Per lane, every accumulation runs in
-    /// `Sim`'s order (fronts and their pairs in slot order, then the seam);
-    /// the minimum spacing is order-free, as no spacing is NaN or -0.
-    fn advance(&mut self, activations: &[u64; L]) {
-        let p = self.params;
-        let n = self.vehicles;
         let thresholds = FrontThresholds::new(&p);
-        let time_gap = p.time_gap;
-        let steps = self.steps;
-        let overlap_below = p.min_spacing - OVERLAP_TOLERANCE;
-        let record = steps >= self.warmup_steps;
-        if record {
-            self.window_count += 1;
-        }
-        let inv_count = 1.0 / self.window_count as f64;
         let mut stopped = [0u64; L];
-        let mut min_spacing = self.min_spacing;
-        let mut overlaps = [0u64; L];
-        let (mut wave_dx, mut wave_dt, mut wave_pairs) =
-            (self.wave_dx, self.wave_dt, self.wave_pairs);
-        // Which lanes crossed a front in the current slot, and in slot 0
-        // (whose front pairs across the seam after the loop).
-        let mut first_fired = [0u64; L];
-        // Rows are copied into locals, worked on and stored back: locals
-        // cannot alias, which is what lets the compiler vectorise the lanes.
-        let mut ahead_position = [0.0; L];
-        let mut leader_time = [NO_FRONT.time; L];
-        let mut leader_position = [NO_FRONT.position; L];
+        let mut first = [None; L];
         for i in 0..n {
-            let after = self.next_speed[i];
-            let before = self.speed[i];
-            let mut position = self.position[i];
-            let mut armed = self.front_armed[i];
-            let mut front_time = self.front_time[i];
-            let mut front_position = self.front_position[i];
-            let mut fired = [0u64; L];
-            let has_leader = i > 0;
+            let (before, after) = (&self.speed[i], &self.next_speed[i]);
+            let position = &mut self.position[i];
+            let armed = &mut self.front_armed[i];
+            let mut crossed = [false; L];
+            let mut any = false;
             for j in 0..L {
                 let v = after[j];
                 stopped[j] += u64::from(v == 0.0);
-                position[j] += time_gap * v;
-                let was_armed = armed[j] != 0;
-                let fires = crosses_front(&thresholds, was_armed, before[j], v);
-                armed[j] = u64::from(!fires & (was_armed | (v >= thresholds.rearm)));
-                // Computed for every lane, kept only where a front fired.
-                let fraction = front_fraction(&thresholds, before[j], v);
-                let crossed = Front::at(steps, fraction, position[j], v, time_gap);
-                let leader = Front {
-                    time: leader_time[j],
-                    position: leader_position[j],
-                };
-                let (dx, dt, paired) = pair_parts(leader, crossed, time_gap);
-                let paired = fires & paired & has_leader;
-                // Adding +0 leaves a sum that is never -0 as it is.
-                wave_dx[j] += if paired { dx } else { 0.0 };
-                wave_dt[j] += if paired { dt } else { 0.0 };
-                wave_pairs[j] += u64::from(paired);
-                fired[j] = u64::from(fires);
-                front_time[j] = if fires { crossed.time } else { front_time[j] };
-                front_position[j] = if fires {
-                    crossed.position
-                } else {
-                    front_position[j]
-                };
+                position[j] += p.time_gap * v;
+                let fires = crosses_front(&thresholds, armed[j], before[j], v);
+                armed[j] = !fires & (armed[j] | (v >= thresholds.rearm));
+                crossed[j] = fires;
+                any |= fires;
             }
-            if i == 0 {
-                first_fired = fired;
-            } else {
-                let mut spacing = [0.0; L];
-                for j in 0..L {
-                    spacing[j] = ahead_position[j] - position[j];
-                    min_spacing[j] = min(spacing[j], min_spacing[j]);
-                    overlaps[j] += u64::from(spacing[j] < overlap_below);
-                }
-                self.spacing[i] = spacing;
+            if any {
+                self.record_fronts(i, &crossed, &mut first, &thresholds);
             }
-            if record {
-                let (mut mean, mut m2) = (self.speed_mean[i], self.speed_m2[i]);
-                for j in 0..L {
-                    let delta = after[j] - mean[j];
-                    mean[j] += delta * inv_count;
-                    m2[j] += delta * (after[j] - mean[j]);
-                }
-                self.speed_mean[i] = mean;
-                self.speed_m2[i] = m2;
-            }
-            self.speed[i] = after;
-            self.position[i] = position;
-            self.front_armed[i] = armed;
-            self.front_time[i] = front_time;
-            self.front_position[i] = front_position;
-            ahead_position = position;
-            leader_time = front_time;
-            leader_position = front_position;
+            self.speed[i] = self.next_speed[i];
         }
-        // Slot 0's spacing needs the new position of the slot ahead of it.
-        let ahead = match self.road {
-            Road::Open { .. } => [self.leader_position; L],
-            Road::Ring { length } => self.position[n - 1].map(|x| x + length),
-        };
-        for j in 0..L {
-            let spacing = ahead[j] - self.position[0][j];
-            self.spacing[0][j] = spacing;
-            min_spacing[j] = min(spacing, min_spacing[j]);
-            overlaps[j] += u64::from(spacing < overlap_below);
-        }
-        if let Road::Ring { length } = self.road {
+        if let Some(length) = ring_length {
             for j in 0..L {
-                if first_fired[j] == 0 {
-                    continue;
-                }
-                let crossed = Front {
-                    time: self.front_time[0][j],
-                    position: self.front_position[0][j],
-                };
-                let leader = Front {
-                    time: self.front_time[n - 1][j],
-                    position: self.front_position[n - 1][j] + length,
-                };
-                if let Some((dx, dt)) = pair(leader, crossed, time_gap) {
-                    wave_dx[j] += dx;
-                    wave_dt[j] += dt;
-                    wave_pairs[j] += 1;
+                let Some(crossed) = first[j] else { continue };
+                let mut leader = self.front[n - 1][j];
+                leader.position += length;
+                if let Some((dx, dt)) = pair(leader, crossed, p.time_gap) {
+                    self.wave_dx[j] += dx;
+                    self.wave_dt[j] += dt;
+                    self.wave_pairs[j] += 1;
                 }
             }
         }
-        self.wave_dx = wave_dx;
-        self.wave_dt = wave_dt;
-        self.wave_pairs = wave_pairs;
-        self.min_spacing = min_spacing;
         for j in 0..L {
             self.guard_activations[j] += activations[j];
             self.stopped_vehicle_steps[j] += stopped[j];
-            self.overlaps[j] += overlaps[j];
         }
-        self.aggregate();
+        self.observe();
+    }
+
+    /// The fronts of slot `i` in the lanes `crossed`, paired with the
+    /// leader's latest (the body of `Metrics::record_fronts` per lane).
+    #[inline(never)]
+    fn record_fronts(
+        &mut self,
+        i: usize,
+        crossed: &[bool; L],
+        first: &mut [Option<Front>; L],
+        thresholds: &FrontThresholds,
+    ) {
+        let time_gap = self.params.time_gap;
+        for j in 0..L {
+            if !crossed[j] {
+                continue;
+            }
+            let (before, after) = (self.speed[i][j], self.next_speed[i][j]);
+            let fraction = front_fraction(thresholds, before, after);
+            let front = Front::at(self.steps, fraction, self.position[i][j], after, time_gap);
+            if i == 0 {
+                first[j] = Some(front);
+            } else if let Some((dx, dt)) = pair(self.front[i - 1][j], front, time_gap) {
+                self.wave_dx[j] += dx;
+                self.wave_dt[j] += dt;
+                self.wave_pairs[j] += 1;
+            }
+            self.front[i][j] = front;
+        }
     }
 
     /// The desired spacings of this step: own spacing, overwritten for
@@ -537,8 +456,7 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
     }
 
     /// Spacings, group aggregates, `sigma(v)`, minimum spacing, overlaps and
-    /// the speed window of the initial state, as `Sim::observe` (the step
-    /// does the same inside [`advance`](Self::advance)).
+    /// the speed window, as `Sim::observe`.
     fn observe(&mut self) {
         let n = self.vehicles;
         let p = self.params;
@@ -561,7 +479,27 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
                 self.spacing[i][j] = front[j] - back[j];
             }
         }
-        self.aggregate();
+        for j in 0..L {
+            if self.group_size[j] > 0 {
+                let coupled = &self.coupled[j][..self.coupled_len[j]];
+                let members = coupled
+                    .iter()
+                    .filter(|&&slot| self.kinds[slot][j].is_partially_connected())
+                    .map(|&slot| self.spacing[slot][j]);
+                self.group_spacing[j] = group_spacing(&p, self.group_size[j], members);
+            }
+            self.mean_spacing[j] =
+                mean_spacing(self.road, self.leader_position, self.position[n - 1][j], n);
+        }
+        if p.sigma.constant_value().is_none() {
+            for i in 0..n {
+                for j in 0..L {
+                    let kind = self.kinds[i][j];
+                    let v = self.speed[i][j];
+                    self.noise_scale[i][j] = if kind.is_noisy() { p.sigma.at(v) } else { 0.0 };
+                }
+            }
+        }
         let overlap_below = p.min_spacing - OVERLAP_TOLERANCE;
         let mut min_spacing = self.min_spacing;
         let mut overlaps = [0u64; L];
@@ -589,33 +527,6 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
                     let delta = v[j] - mean[j];
                     mean[j] += delta * inv_count;
                     m2[j] += delta * (v[j] - mean[j]);
-                }
-            }
-        }
-    }
-
-    /// Group aggregates, mean spacings and `sigma(v)` of the current state.
-    fn aggregate(&mut self) {
-        let n = self.vehicles;
-        let p = self.params;
-        for j in 0..L {
-            if self.group_size[j] > 0 {
-                let coupled = &self.coupled[j][..self.coupled_len[j]];
-                let members = coupled
-                    .iter()
-                    .filter(|&&slot| self.kinds[slot][j].is_partially_connected())
-                    .map(|&slot| self.spacing[slot][j]);
-                self.group_spacing[j] = group_spacing(&p, self.group_size[j], members);
-            }
-            self.mean_spacing[j] =
-                mean_spacing(self.road, self.leader_position, self.position[n - 1][j], n);
-        }
-        if p.sigma.constant_value().is_none() {
-            for i in 0..n {
-                for j in 0..L {
-                    let kind = self.kinds[i][j];
-                    let v = self.speed[i][j];
-                    self.noise_scale[i][j] = if kind.is_noisy() { p.sigma.at(v) } else { 0.0 };
                 }
             }
         }
@@ -769,11 +680,8 @@ impl<const CAP: usize, const L: usize> Lane<'_, CAP, L> {
         for i in 0..lanes.vehicles {
             let _ = m.speed_mean.push(lanes.speed_mean[i][j]);
             let _ = m.speed_m2.push(lanes.speed_m2[i][j]);
-            let _ = m.front_armed.push(lanes.front_armed[i][j] != 0);
-            let _ = m.front.push(Front {
-                time: lanes.front_time[i][j],
-                position: lanes.front_position[i][j],
-            });
+            let _ = m.front_armed.push(lanes.front_armed[i][j]);
+            let _ = m.front.push(lanes.front[i][j]);
         }
         m.window_count = lanes.window_count;
         m.min_spacing = lanes.min_spacing[j];
