@@ -139,6 +139,8 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
     }
 
     fn check(config: &Config<'_>, runs: &[u64]) -> Result<(), ConfigError> {
+        // The step keeps one bit per lane in a u64.
+        const { assert!(L >= 1 && L <= 64, "Lanes<CAP, L> needs 1 <= L <= 64") };
         config.validate(CAP)?;
         if runs.is_empty() || runs.len() > L {
             return Err(ConfigError::CountOutOfRange {
@@ -369,19 +371,18 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
             let (before, after) = (&self.speed[i], &self.next_speed[i]);
             let position = &mut self.position[i];
             let armed = &mut self.front_armed[i];
-            let mut crossed = [false; L];
-            let mut any = false;
+            // Bit j set: lane j crossed a front (L <= 64 is checked below).
+            let mut crossed = 0u64;
             for j in 0..L {
                 let v = after[j];
                 stopped[j] += u64::from(v == 0.0);
                 position[j] += p.time_gap * v;
                 let fires = crosses_front(&thresholds, armed[j], before[j], v);
                 armed[j] = !fires & (armed[j] | (v >= thresholds.rearm));
-                crossed[j] = fires;
-                any |= fires;
+                crossed |= u64::from(fires) << j;
             }
-            if any {
-                self.record_fronts(i, &crossed, &mut first, &thresholds);
+            if crossed != 0 {
+                self.record_fronts(i, crossed, &mut first, &thresholds);
             }
             self.speed[i] = self.next_speed[i];
         }
@@ -410,15 +411,15 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
     fn record_fronts(
         &mut self,
         i: usize,
-        crossed: &[bool; L],
+        mut crossed: u64,
         first: &mut [Option<Front>; L],
         thresholds: &FrontThresholds,
     ) {
         let time_gap = self.params.time_gap;
-        for j in 0..L {
-            if !crossed[j] {
-                continue;
-            }
+        // The set bits, lowest first: each lane that crossed, in lane order.
+        while crossed != 0 {
+            let j = crossed.trailing_zeros() as usize;
+            crossed &= crossed - 1;
             let (before, after) = (self.speed[i][j], self.next_speed[i][j]);
             let fraction = front_fraction(thresholds, before, after);
             let front = Front::at(self.steps, fraction, self.position[i][j], after, time_gap);
