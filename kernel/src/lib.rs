@@ -19,6 +19,10 @@
 //! table ([`Sigma`]); the per-run wave-speed estimate
 //! ([`Metrics::wave_speed`]) is defined in [`wave`].
 //!
+//! A Monte Carlo batch may step `L` runs of one configuration at once with
+//! the lock-step kernel [`Lanes<CAP, L>`](Lanes) ([`lanes`]): a structure of
+//! arrays across runs, each lane bit-identical to the run's `Sim`.
+//!
 //! ## Determinism
 //! A run is fixed by its configuration, a master seed and a run index (see
 //! [`noise`] for how those become the noise and placement streams, and for
