@@ -153,18 +153,12 @@ impl Front {
 /// the follower (plus `L` across the seam).
 #[inline]
 pub fn pair(leader: Front, follower: Front, time_gap: f64) -> Option<(f64, f64)> {
-    let (dx, dt, paired) = pair_parts(leader, follower, time_gap);
-    paired.then_some((dx, dt))
-}
-
-/// [`pair`] without a branch: `(dx, dt, whether they pair)`, so that the
-/// lock-step kernel pairs all lanes at once (`dx` and `dt` mean nothing
-/// when they do not pair).
-#[inline(always)]
-pub(crate) fn pair_parts(leader: Front, follower: Front, time_gap: f64) -> (f64, f64, bool) {
     let dt = follower.time - leader.time;
-    let paired = (dt > 0.0) & (dt <= PAIR_WINDOW_STEPS * time_gap);
-    (follower.position - leader.position, dt, paired)
+    if dt > 0.0 && dt <= PAIR_WINDOW_STEPS * time_gap {
+        Some((follower.position - leader.position, dt))
+    } else {
+        None
+    }
 }
 
 /// No front yet: its time is so early that no pair window reaches it.
