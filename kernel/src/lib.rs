@@ -19,6 +19,10 @@
 //! table ([`Sigma`]); the per-run wave-speed estimate
 //! ([`Metrics::wave_speed`]) is defined in [`wave`].
 //!
+//! A Monte Carlo batch may step `L` runs of one configuration at once with
+//! the lock-step kernel [`Lanes<CAP, L>`](Lanes) ([`lanes`]): a structure of
+//! arrays across runs, each lane bit-identical to the run's `Sim`.
+//!
 //! ## Determinism
 //! A run is fixed by its configuration, a master seed and a run index (see
 //! [`noise`] for how those become the noise and placement streams, and for
@@ -59,6 +63,7 @@ compile_error!(
 pub mod config;
 pub mod error;
 pub mod guard;
+pub mod lanes;
 mod math;
 pub mod metrics;
 pub mod noise;
@@ -80,6 +85,7 @@ pub use config::{
     Sigma, VehicleKind, check_leader_speed,
 };
 pub use error::{ConfigError, Field, StateError};
+pub use lanes::{Lane, Lanes, Lanes4, Lanes8};
 pub use metrics::Metrics;
 pub use sim::{OVERLAP_TOLERANCE, Sim};
 pub use time::{STEP_TOLERANCE, whole_steps};
