@@ -8,10 +8,10 @@
 //! a sweep, the arm's values); `main` turns it into exit code 2.
 //!
 //! **Sweeps** (docs/model.md §12). Every sweepable field of
-//! [`FIELDS`](crate::scenario::FIELDS) may be a list, a range or a follower
-//! ([`Param`](crate::scenario::Param)). The batch is the Cartesian product
+//! [`FIELDS`] may be a list, a range or a follower
+//! ([`Param`]). The batch is the Cartesian product
 //! of every listed field: the listed fields other than `kind` and `mpr`
-//! give the *settings*, nested in [`FIELDS`](crate::scenario::FIELDS) order
+//! give the *settings*, nested in [`FIELDS`] order
 //! (the first listed field varies slowest); inside each setting the kinds
 //! and MPRs give the arms as they always have (every kind at every MPR, the
 //! all-HV baseline once). A follower (`vehicles = { follow = "ring_length",
