@@ -23,7 +23,7 @@ use crate::checkpoint::{Checkpoint, Header, Identity, Open, Shard};
 use crate::error::Interrupted;
 use crate::plan::{CAPACITY, Plan};
 use crate::simulate::{RunResult, simulate_in};
-use crate::stats::{Estimate, estimate, t_quantile_975};
+use crate::stats::{Estimate, TwoPass, t_quantile_975};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
@@ -355,27 +355,79 @@ pub struct ArmSummary {
     pub headline: Estimate,
 }
 
-/// Reduces each arm's runs, in run-index order, into estimates.
+/// Reduces each arm's runs, in run-index order, into estimates (an
+/// [`ArmReducer`] per arm, fed the runs as they are held).
 pub fn reduce(results: &[Vec<RunResult>]) -> Vec<ArmSummary> {
     results
         .iter()
         .map(|runs| {
-            let t975 = t_quantile_975(runs.len().saturating_sub(1));
-            let len = runs.first().map_or(0, |r| r.curve.len());
-            let mut column = vec![0.0; runs.len()];
-            let curve = (0..len)
-                .map(|p| {
-                    for (c, r) in column.iter_mut().zip(runs) {
-                        *c = r.curve[p];
-                    }
-                    estimate(&column, t975)
-                })
-                .collect();
-            let heads: Vec<f64> = runs.iter().map(RunResult::headline).collect();
-            ArmSummary {
-                curve,
-                headline: estimate(&heads, t975),
+            let mut arm = ArmReducer::new(runs.first().map_or(0, |r| r.curve.len()));
+            for r in runs {
+                arm.add(r);
             }
+            arm.second_pass();
+            for r in runs {
+                arm.add_deviation(r);
+            }
+            arm.finish()
         })
         .collect()
+}
+
+/// One arm's reduce fed one run at a time: every run in run-index order
+/// through [`add`](Self::add), then [`second_pass`](Self::second_pass),
+/// then every run again, in the same order, through
+/// [`add_deviation`](Self::add_deviation) (a [`TwoPass`] per curve point
+/// and one for the headline). [`reduce`] feeds it the runs it holds;
+/// `stopgo merge` of a batch too big to hold feeds it records read back
+/// from the shards, in memory O(curve length) per arm, with the same bits.
+#[derive(Clone, Debug)]
+pub struct ArmReducer {
+    points: Vec<TwoPass>,
+    headline: TwoPass,
+}
+
+impl ArmReducer {
+    /// An arm whose runs' curves have `curve_len` points.
+    pub fn new(curve_len: usize) -> Self {
+        Self {
+            points: vec![TwoPass::new(); curve_len],
+            headline: TwoPass::new(),
+        }
+    }
+
+    /// First pass: the next run.
+    pub fn add(&mut self, r: &RunResult) {
+        debug_assert_eq!(r.curve.len(), self.points.len());
+        for (acc, &v) in self.points.iter_mut().zip(&r.curve) {
+            acc.add(v);
+        }
+        self.headline.add(r.headline());
+    }
+
+    /// Ends the first pass.
+    pub fn second_pass(&mut self) {
+        for acc in &mut self.points {
+            acc.second_pass();
+        }
+        self.headline.second_pass();
+    }
+
+    /// Second pass: the next run, in the order of the first.
+    pub fn add_deviation(&mut self, r: &RunResult) {
+        for (acc, &v) in self.points.iter_mut().zip(&r.curve) {
+            acc.add_deviation(v);
+        }
+        self.headline.add_deviation(r.headline());
+    }
+
+    /// The arm's estimates.
+    pub fn finish(&self) -> ArmSummary {
+        let n = self.headline.n();
+        let t975 = t_quantile_975(n.saturating_sub(1));
+        ArmSummary {
+            curve: self.points.iter().map(|p| p.estimate(t975)).collect(),
+            headline: self.headline.estimate(t975),
+        }
+    }
 }

@@ -315,11 +315,22 @@ pub fn encode_record(arm: u32, run: u64, r: &RunResult) -> Vec<u8> {
     b.extend_from_slice(&RECORD_TAG.to_le_bytes());
     b.extend_from_slice(&arm.to_le_bytes());
     b.extend_from_slice(&run.to_le_bytes());
-    b.extend_from_slice(&r.min_spacing.to_bits().to_le_bytes());
-    b.extend_from_slice(&r.guard_activations.to_le_bytes());
-    b.extend_from_slice(&r.overlaps.to_le_bytes());
-    b.extend_from_slice(&r.stopped_fraction.to_bits().to_le_bytes());
-    for v in &r.curve {
+    // Every field by name, without `..`: a field added to `RunResult` does
+    // not compile here until it is recorded (and decoded, and tested in
+    // `every_run_result_field_is_recorded`), so shards and resumes never
+    // drop one.
+    let RunResult {
+        min_spacing,
+        guard_activations,
+        overlaps,
+        stopped_fraction,
+        curve,
+    } = r;
+    b.extend_from_slice(&min_spacing.to_bits().to_le_bytes());
+    b.extend_from_slice(&guard_activations.to_le_bytes());
+    b.extend_from_slice(&overlaps.to_le_bytes());
+    b.extend_from_slice(&stopped_fraction.to_bits().to_le_bytes());
+    for v in curve {
         b.extend_from_slice(&v.to_bits().to_le_bytes());
     }
     let sum = fnv1a(&b);
@@ -369,9 +380,22 @@ fn read_header_bytes(file: &mut File) -> std::io::Result<Vec<u8>> {
 /// that the file is never held in memory beside its records), and returns
 /// them with the byte count they take.
 fn read_records(file: &mut File, header: &Header) -> std::io::Result<(Vec<Record>, u64)> {
+    let mut records = Vec::new();
+    let valid = scan_records(file, header, |_, r| records.push(r))?;
+    Ok((records, valid))
+}
+
+/// Decodes the valid records from `file`'s position one at a time, handing
+/// each to `each` with its offset from that position, and returns the byte
+/// count they take: the one reading of records, for [`read_records`] and
+/// [`index_records`].
+fn scan_records(
+    file: &mut File,
+    header: &Header,
+    mut each: impl FnMut(u64, Record),
+) -> std::io::Result<u64> {
     let mut reader = std::io::BufReader::with_capacity(1 << 20, file);
     let mut buf = vec![0u8; header.record_len()];
-    let mut records = Vec::new();
     let mut valid = 0u64;
     loop {
         match reader.read_exact(&mut buf) {
@@ -380,12 +404,94 @@ fn read_records(file: &mut File, header: &Header) -> std::io::Result<(Vec<Record
             Err(e) => return Err(e),
         }
         match decode_record(&buf, header.curve_len as usize) {
-            Some(r) => records.push(r),
+            Some(r) => each(valid, r),
             None => break,
         }
         valid += buf.len() as u64;
     }
-    Ok((records, valid))
+    Ok(valid)
+}
+
+/// Where the valid records of the checkpoint or shard file at `path` lie:
+/// `each(arm, run, offset)` for every one, in file order, without keeping
+/// them (a merge too big to hold its runs reads them back by offset with a
+/// [`RecordReader`]). The file must still hold `header`.
+pub fn index_records(
+    path: &Path,
+    header: &Header,
+    mut each: impl FnMut(u32, u64, u64),
+) -> Result<()> {
+    let reading = || format!("reading {}", path.display());
+    let mut file = File::open(path).with_context(reading)?;
+    let start = header_at(&mut file, path, header)?;
+    scan_records(&mut file, header, |at, r| each(r.arm, r.run, start + at))
+        .with_context(reading)?;
+    Ok(())
+}
+
+/// Reads `file`'s header, refusing one that is not `header`, and returns
+/// its length (the offset of the first record).
+fn header_at(file: &mut File, path: &Path, header: &Header) -> Result<u64> {
+    let bytes = read_header_bytes(file).with_context(|| format!("reading {}", path.display()))?;
+    match parse_header(&bytes) {
+        Parsed::Header(found, len) if found == *header => Ok(len as u64),
+        _ => bail!(
+            "{} changed while being read: it no longer holds the header it had",
+            path.display()
+        ),
+    }
+}
+
+/// Reads single records of a checkpoint or shard file by their offsets
+/// (from [`index_records`]), buffered, so that offsets read in increasing
+/// order cost one sequential read of the file.
+#[derive(Debug)]
+pub struct RecordReader {
+    reader: std::io::BufReader<File>,
+    pos: u64,
+    buf: Vec<u8>,
+    curve_len: usize,
+    path: PathBuf,
+}
+
+impl RecordReader {
+    /// Opens the file at `path`, which must still hold `header`.
+    pub fn open(path: &Path, header: &Header) -> Result<Self> {
+        let mut file = File::open(path).with_context(|| format!("reading {}", path.display()))?;
+        let pos = header_at(&mut file, path, header)?;
+        Ok(Self {
+            reader: std::io::BufReader::with_capacity(1 << 16, file),
+            pos,
+            buf: vec![0u8; header.record_len()],
+            curve_len: header.curve_len as usize,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// The record at byte `offset`.
+    pub fn read_at(&mut self, offset: u64) -> Result<Record> {
+        let path = &self.path;
+        if offset != self.pos {
+            let delta = i64::try_from(offset)
+                .ok()
+                .zip(i64::try_from(self.pos).ok())
+                .map(|(a, b)| a - b)
+                .context("record offset out of range")?;
+            self.reader
+                .seek_relative(delta)
+                .with_context(|| format!("reading {}", path.display()))?;
+        }
+        self.pos = offset + self.buf.len() as u64;
+        self.reader
+            .read_exact(&mut self.buf)
+            .with_context(|| format!("reading {}", path.display()))?;
+        decode_record(&self.buf, self.curve_len).with_context(|| {
+            format!(
+                "{} changed while being read: its record at byte {offset} no longer reads back",
+                path.display()
+            )
+        })
+    }
 }
 
 /// How to open a checkpoint.
@@ -791,6 +897,49 @@ mod tests {
         // --force starts over.
         let (_, records) = Checkpoint::open(&path, &header(8), Open::Replace).unwrap();
         assert!(records.is_empty());
+    }
+
+    /// Every field of `RunResult` set to a value no other field has and no
+    /// default gives, through a record and back: a field that a record
+    /// dropped or mixed up would come back different.
+    #[test]
+    fn every_run_result_field_is_recorded() {
+        let r = RunResult {
+            min_spacing: 1.25,
+            guard_activations: 7,
+            overlaps: 11,
+            stopped_fraction: 0.375,
+            curve: vec![0.5, 2.5, -3.0, 1e-300],
+        };
+        let b = encode_record(3, 1 << 40, &r);
+        assert_eq!(b.len(), header(1).record_len() + 8 * (r.curve.len() - 3));
+        let back = decode_record(&b, r.curve.len()).expect("the record decodes");
+        assert_eq!(
+            back,
+            Record {
+                arm: 3,
+                run: 1 << 40,
+                result: r.clone()
+            }
+        );
+        // And through a file, as a shard or a resume reads it.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("ck");
+        let h = Header {
+            curve_len: r.curve.len() as u32,
+            ..header(2)
+        };
+        let (mut ck, _) = Checkpoint::open(&path, &h, Open::Fresh).unwrap();
+        ck.append(1, 4, &r).unwrap();
+        drop(ck);
+        let found = read_back(&path, true).unwrap().unwrap();
+        assert_eq!(found.records[0].result, r);
+        let mut offsets = Vec::new();
+        index_records(&path, &h, |arm, run, at| offsets.push((arm, run, at))).unwrap();
+        assert_eq!(offsets.len(), 1);
+        assert_eq!((offsets[0].0, offsets[0].1), (1, 4));
+        let mut reader = RecordReader::open(&path, &h).unwrap();
+        assert_eq!(reader.read_at(offsets[0].2).unwrap().result, r);
     }
 
     #[test]

@@ -446,18 +446,35 @@ pub fn write_batch_outputs(
     outcome: &BatchOutcome,
 ) -> Result<(Vec<ArmSummary>, Vec<PathBuf>)> {
     let summaries = reduce(&outcome.results);
+    let files = write_reduced_outputs(plan, dir, prefix, &summaries, |runs| {
+        write_atomic(runs, &runs_csv(plan, &outcome.results, 0))
+    })?;
+    Ok((summaries, files))
+}
+
+/// The files of [`write_batch_outputs`] from a batch's reduced `summaries`,
+/// with `write_runs` writing the per-run table at the path it is given
+/// (a merge that streams its runs has written it already). Returns the
+/// files, in the order `metadata.json` lists them.
+pub fn write_reduced_outputs(
+    plan: &Plan,
+    dir: &Path,
+    prefix: &str,
+    summaries: &[ArmSummary],
+    write_runs: impl FnOnce(&Path) -> Result<()>,
+) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     let curves = dir.join(format!("{prefix}curves.csv"));
-    write_atomic(&curves, &curves_csv(plan, &summaries))?;
+    write_atomic(&curves, &curves_csv(plan, summaries))?;
     files.push(curves);
     let runs = dir.join(format!("{prefix}runs.csv"));
-    write_atomic(&runs, &runs_csv(plan, &outcome.results, 0))?;
+    write_runs(&runs)?;
     files.push(runs);
     let title = crate::figures::batch_title(plan);
-    for (suffix, fig) in curve_figures(plan, &title, &summaries)? {
+    for (suffix, fig) in curve_figures(plan, &title, summaries)? {
         files.extend(write_figure(dir, &format!("{prefix}curves{suffix}"), &fig)?);
     }
-    Ok((summaries, files))
+    Ok(files)
 }
 
 pub(crate) fn file_names(files: &[PathBuf]) -> Vec<String> {

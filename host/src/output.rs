@@ -91,6 +91,13 @@ pub struct TrajectoryCsvWriter {
 impl TrajectoryCsvWriter {
     /// Creates the temporary file and writes the header.
     pub fn create(path: &Path) -> Result<Self> {
+        Self::with_header(path, TRAJECTORIES_HEADER)
+    }
+
+    /// Creates the temporary file of any table written as it goes (the
+    /// merge's streamed `runs.csv` too) and writes `header`; the rows then
+    /// go through [`write_text`](Self::write_text).
+    pub fn with_header(path: &Path, header: &str) -> Result<Self> {
         let dir = path.parent().unwrap_or(Path::new("."));
         let name = path
             .file_name()
@@ -104,9 +111,15 @@ impl TrajectoryCsvWriter {
             file: Some(std::io::BufWriter::with_capacity(1 << 20, file)),
             row: String::with_capacity(256),
         };
-        writer.row.push_str(TRAJECTORIES_HEADER);
+        writer.row.push_str(header);
         writer.flush_row()?;
         Ok(writer)
+    }
+
+    /// Writes `text` (whole rows) as it is.
+    pub fn write_text(&mut self, text: &str) -> Result<()> {
+        self.row.push_str(text);
+        self.flush_row()
     }
 
     fn flush_row(&mut self) -> Result<()> {
@@ -228,28 +241,45 @@ pub fn curve_mean_name(plan: &Plan) -> &'static str {
 /// run (see [`RunResult::headline`] and [`RunResult::curve_mean`]).
 /// `first_run` is the index of `results[arm][0]` (non-zero for `stopgo run`).
 pub fn runs_csv(plan: &Plan, results: &[Vec<RunResult>], first_run: u64) -> Vec<u8> {
-    let mut out = format!(
+    let mut out = runs_csv_header(plan);
+    for (arm, runs) in results.iter().enumerate() {
+        runs_csv_rows(&mut out, plan, arm, first_run, runs);
+    }
+    out.into_bytes()
+}
+
+/// The header row of [`runs_csv`].
+pub fn runs_csv_header(plan: &Plan) -> String {
+    format!(
         "kind,mpr,intelligent,run,min_spacing,guard_activations,overlaps,stopped_fraction,{},{}\n",
         headline_name(plan),
         curve_mean_name(plan)
-    );
-    for (arm, runs) in results.iter().enumerate() {
-        let head = arm_columns(plan, arm);
-        for (r, res) in runs.iter().enumerate() {
-            let _ = writeln!(
-                out,
-                "{head},{},{},{},{},{},{},{}",
-                first_run + r as u64,
-                float(res.min_spacing),
-                res.guard_activations,
-                res.overlaps,
-                float(res.stopped_fraction),
-                float(res.headline()),
-                float(res.curve_mean(plan))
-            );
-        }
+    )
+}
+
+/// Appends the rows of [`runs_csv`] for runs `first_run..` of `arm` (a
+/// merge too big to hold its runs writes them a run at a time).
+pub fn runs_csv_rows(
+    out: &mut String,
+    plan: &Plan,
+    arm: usize,
+    first_run: u64,
+    runs: &[RunResult],
+) {
+    let head = arm_columns(plan, arm);
+    for (r, res) in runs.iter().enumerate() {
+        let _ = writeln!(
+            out,
+            "{head},{},{},{},{},{},{},{}",
+            first_run + r as u64,
+            float(res.min_spacing),
+            res.guard_activations,
+            res.overlaps,
+            float(res.stopped_fraction),
+            float(res.headline()),
+            float(res.curve_mean(plan))
+        );
     }
-    out.into_bytes()
 }
 
 /// Writes `bytes` to `path` through a temporary file in the same folder,

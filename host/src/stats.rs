@@ -26,27 +26,101 @@ pub struct Estimate {
 /// Estimates the mean of `values` (in run-index order) with its 95 % CI.
 /// `t975` is [`t_quantile_975`] of `values.len() - 1` degrees of freedom
 /// (passed in so that a curve computes it once).
+///
+/// Two passes of a [`TwoPass`] over the values: the one implementation,
+/// so that a reduce that streams its values (`stopgo merge` of a batch too
+/// big to hold) gets the same bits as one that holds them.
 pub fn estimate(values: &[f64], t975: f64) -> Estimate {
-    let n = values.len();
-    let mean = values.iter().sum::<f64>() / n as f64;
-    if n < 2 {
-        return Estimate {
-            mean,
-            std_error: f64::NAN,
-            ci_low: f64::NAN,
-            ci_high: f64::NAN,
-            n,
-        };
+    let mut acc = TwoPass::new();
+    for &v in values {
+        acc.add(v);
     }
-    // Two-pass sample variance: no cancellation.
-    let ss: f64 = values.iter().map(|&v| (v - mean) * (v - mean)).sum();
-    let std_error = libm::sqrt(ss / (n - 1) as f64 / n as f64);
-    Estimate {
-        mean,
-        std_error,
-        ci_low: mean - t975 * std_error,
-        ci_high: mean + t975 * std_error,
-        n,
+    acc.second_pass();
+    for &v in values {
+        acc.add_deviation(v);
+    }
+    acc.estimate(t975)
+}
+
+/// An [`estimate`] fed one value at a time, over two passes in the same
+/// (run-index) order: [`add`](Self::add) every value, then
+/// [`second_pass`](Self::second_pass), then
+/// [`add_deviation`](Self::add_deviation) every value again. The sums are
+/// sequential folds from `-0.0` (the neutral element of `f64` addition,
+/// as `Iterator::sum` starts), so the result does not depend on how the
+/// values were stored, only on their order.
+#[derive(Clone, Copy, Debug)]
+pub struct TwoPass {
+    sum: f64,
+    n: usize,
+    mean: f64,
+    ss: f64,
+    deviations: usize,
+}
+
+impl Default for TwoPass {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl TwoPass {
+    /// No values yet.
+    pub const fn new() -> Self {
+        Self {
+            sum: -0.0,
+            n: 0,
+            mean: f64::NAN,
+            ss: -0.0,
+            deviations: 0,
+        }
+    }
+
+    /// First pass: one more value.
+    pub fn add(&mut self, v: f64) {
+        self.sum += v;
+        self.n += 1;
+    }
+
+    /// Ends the first pass: the mean is known.
+    pub fn second_pass(&mut self) {
+        self.mean = self.sum / self.n as f64;
+    }
+
+    /// Second pass: one more value, in the same order as the first (a
+    /// two-pass sample variance: no cancellation).
+    pub fn add_deviation(&mut self, v: f64) {
+        let d = v - self.mean;
+        self.ss += d * d;
+        self.deviations += 1;
+    }
+
+    /// Values added in the first pass.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// The estimate, once both passes are done.
+    pub fn estimate(&self, t975: f64) -> Estimate {
+        debug_assert_eq!(self.deviations, self.n, "both passes see every value");
+        let (n, mean) = (self.n, self.mean);
+        if n < 2 {
+            return Estimate {
+                mean,
+                std_error: f64::NAN,
+                ci_low: f64::NAN,
+                ci_high: f64::NAN,
+                n,
+            };
+        }
+        let std_error = libm::sqrt(self.ss / (n - 1) as f64 / n as f64);
+        Estimate {
+            mean,
+            std_error,
+            ci_low: mean - t975 * std_error,
+            ci_high: mean + t975 * std_error,
+            n,
+        }
     }
 }
 
@@ -157,6 +231,44 @@ mod tests {
             assert!((q - t).abs() < 1e-11, "df {df}: {q} vs {t}");
         }
         assert!(t_quantile_975(0).is_nan());
+    }
+
+    /// The formula `estimate` had before it was built on `TwoPass`, with
+    /// `Iterator::sum`: the outputs (snapshots, golden CSVs) were made by
+    /// it, so the two must agree to the bit.
+    fn iterator_estimate(values: &[f64], t975: f64) -> [u64; 4] {
+        let n = values.len();
+        let mean = values.iter().sum::<f64>() / n as f64;
+        let ss: f64 = values.iter().map(|&v| (v - mean) * (v - mean)).sum();
+        let se = libm::sqrt(ss / (n - 1) as f64 / n as f64);
+        [mean, se, mean - t975 * se, mean + t975 * se].map(f64::to_bits)
+    }
+
+    #[test]
+    fn two_pass_matches_the_iterator_sums_to_the_bit() {
+        // A fixed xorshift stream of values over many magnitudes, where any
+        // other order or grouping of the additions would round differently.
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for n in [2usize, 3, 10, 257, 1000] {
+            let values: Vec<f64> = (0..n)
+                .map(|i| next() * 10f64.powi((i % 9) as i32 - 4))
+                .collect();
+            let t = t_quantile_975(n - 1);
+            let e = estimate(&values, t);
+            let got = [e.mean, e.std_error, e.ci_low, e.ci_high].map(f64::to_bits);
+            assert_eq!(got, iterator_estimate(&values, t), "n = {n}");
+        }
+        // Signed zeros: the sums start at -0.0 as `Iterator::sum` does.
+        let zeros = [-0.0, -0.0];
+        let e = estimate(&zeros, 1.0);
+        assert_eq!(e.mean.to_bits(), iterator_estimate(&zeros, 1.0)[0]);
+        assert!(e.mean.is_sign_negative());
     }
 
     #[test]

@@ -147,6 +147,94 @@ fn merged_shards_equal_one_mc_byte_for_byte() {
     assert_same_results(&dir.path().join("ring-whole"), &merged);
 }
 
+/// `stopgo merge` with the memory limit set through the environment.
+fn merge_with_limit(
+    dir: &Path,
+    limit: &str,
+    out: &Path,
+    shards: &[PathBuf],
+) -> std::process::Output {
+    let mut cmd = Command::new(STOPGO);
+    cmd.args(["merge", "--out", s(out)])
+        .args(shards.iter().map(|p| s(p)))
+        .env("STOPGO_MERGE_MEMORY_BYTES", limit)
+        .current_dir(dir);
+    cmd.output().unwrap()
+}
+
+/// Bytes of every run's curve of the batch in `dir` (an `mc` output).
+fn curve_bytes(dir: &Path) -> u64 {
+    let m = metadata(dir);
+    let ring = m["scenario"]["road"] == "ring";
+    let points = if ring {
+        m["steps"].as_u64().unwrap() + 1
+    } else {
+        m["vehicles"].as_u64().unwrap()
+    };
+    let units = m["runs"].as_u64().unwrap() * m["arms"].as_array().unwrap().len() as u64;
+    units * points * 8
+}
+
+/// Above the merge's memory limit the merge streams: it reads each arm's
+/// records back from the shards in run order, twice, instead of holding
+/// them, and writes the same bytes as one `mc` (every CSV and figure, and
+/// metadata.json up to the process fields). The limit is forced through
+/// STOPGO_MERGE_MEMORY_BYTES: 0, and one byte below the batch's curves;
+/// at exactly their size the merge holds them. Shards run on 2 threads,
+/// so their records are not in run order in the files.
+#[test]
+fn a_streamed_merge_writes_the_bytes_of_one_mc() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, text) in [("ring", RING), ("open", OPEN)] {
+        let file = scenario(dir.path(), name, text);
+        let f = s(&file);
+        let whole = dir.path().join(format!("{name}-whole"));
+        ok(dir.path(), &["mc", f, "--threads", "1", "--out", s(&whole)]);
+        let bytes = curve_bytes(&whole);
+        let shards = shard_dirs(dir.path(), f, 3, "2");
+        for (limit, streamed) in [
+            ("0".to_string(), true),
+            ((bytes - 1).to_string(), true),
+            (bytes.to_string(), false),
+        ] {
+            let merged = dir.path().join(format!("{name}-merged-{limit}"));
+            let out = merge_with_limit(dir.path(), &limit, &merged, &shards);
+            let said = String::from_utf8_lossy(&out.stdout).into_owned();
+            assert!(out.status.success(), "{said}{}", stderr_of(&out));
+            assert_eq!(
+                said.contains("(streamed"),
+                streamed,
+                "{name}, {limit}: {said}"
+            );
+            assert_eq!(metadata(&merged)["timings"]["streamed"], streamed);
+            assert_same_results(&whole, &merged);
+            assert_eq!(
+                batch_fields(&whole),
+                batch_fields(&merged),
+                "{name}, {limit}"
+            );
+        }
+        // The streamed merge still refuses a set with a shard missing.
+        let merged = dir.path().join(format!("{name}-missing"));
+        let out = merge_with_limit(dir.path(), "0", &merged, &shards[..2]);
+        assert_eq!(out.status.code(), Some(2), "{}", stderr_of(&out));
+        assert!(stderr_of(&out).contains("2/3"), "{}", stderr_of(&out));
+    }
+    // A limit that is not a number of bytes is refused, naming it.
+    let out = merge_with_limit(
+        dir.path(),
+        "1 GiB",
+        &dir.path().join("bad"),
+        &[dir.path().join("ring-whole")],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    let err = stderr_of(&out);
+    assert!(
+        err.contains("STOPGO_MERGE_MEMORY_BYTES = \"1 GiB\"") && err.contains("whole number"),
+        "{err}"
+    );
+}
+
 #[test]
 fn mixed_missing_duplicate_and_unfinished_shards_are_refused() {
     let dir = tempfile::tempdir().unwrap();
@@ -284,6 +372,11 @@ fn an_interrupted_shard_resumes_and_merges() {
     let whole = dir.path().join("whole");
     ok(dir.path(), &["mc", f, "--out", s(&whole)]);
     assert_same_results(&whole, &out);
+    // Streamed, the resumed shard merges into the same bytes too.
+    let streamed = dir.path().join("streamed");
+    let said = merge_with_limit(dir.path(), "0", &streamed, &[shard0, shard1]);
+    assert!(said.status.success(), "{}", stderr_of(&said));
+    assert_same_results(&whole, &streamed);
 }
 
 fn spawn(dir: &Path, args: &[&str]) -> Child {
