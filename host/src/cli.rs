@@ -216,6 +216,10 @@ pub struct PaperArgs {
     /// pipeline (the summary and metadata.json record it). Default: no cap.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     pub max_runs: Option<u64>,
+    /// Write into a folder that holds other outputs (another command's, or a
+    /// paper of other --max-runs), replacing them.
+    #[arg(long, conflicts_with = "resume")]
+    pub force: bool,
 }
 
 fn parse_seed_arg(text: &str) -> Result<u64, String> {

@@ -9,11 +9,12 @@
 //! end of the horizon. Each batch keeps a checkpoint until the whole paper
 //! is written, so `--resume` after an interruption redoes nothing.
 
-use crate::batch::{ArmSummary, run_batch};
+use crate::batch::{ArmSummary, BatchOptions, run_batch};
 use crate::cli::{
     PaperArgs, RunFigures, check_checkpoint, checkpoint_path, command_line_batch, thread_count,
     write_batch_outputs, write_run_outputs,
 };
+use crate::outdir::{FolderOf, check_folder, clean_temporaries};
 use crate::output::{float, metadata, now_utc, prepare_out_dir, write_atomic, write_metadata};
 use crate::plan::{Plan, percent};
 use crate::scenario::PlacementKind;
@@ -168,6 +169,32 @@ fn load(name: &str, max_runs: Option<u64>) -> Result<Plan> {
     Plan::new(&scenario)
 }
 
+/// What a paper folder holds, for the output-folder check
+/// ([`check_folder`]): the command, its `--max-runs` and a hash of the
+/// experiments' scenarios. A paper does not replace another command's or
+/// scenario's outputs, or a paper of other runs, without `--force`.
+fn paper_folder(plans: &[Plan], max_runs: Option<u64>) -> Result<FolderOf> {
+    let mut scenarios = String::new();
+    for p in plans {
+        scenarios.push_str(&toml::to_string(&p.scenario).context("scenario as TOML")?);
+    }
+    let mut t = toml::Table::new();
+    if let Some(n) = max_runs {
+        t.insert(
+            "max_runs".into(),
+            i64::try_from(n).unwrap_or(i64::MAX).into(),
+        );
+    }
+    t.insert(
+        "experiments".into(),
+        format!("{:016x}", crate::checkpoint::fnv1a(scenarios.as_bytes())).into(),
+    );
+    Ok(FolderOf {
+        command: "paper".into(),
+        scenario_toml: toml::to_string(&t).context("paper folder as TOML")?,
+    })
+}
+
 /// Runs `stopgo paper`.
 pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
     let started = Instant::now();
@@ -177,9 +204,12 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
         .map(|(name, _)| load(name, args.max_runs))
         .collect::<Result<_>>()?;
     let dir = prepare_out_dir(&args.out)?;
+    clean_temporaries(&dir);
+    let folder = paper_folder(&plans, args.max_runs)?;
+    check_folder(&dir, &folder, args.force)?;
     let prefixes: Vec<String> = (1..=plans.len()).map(|i| format!("fig{i}_")).collect();
     for p in &prefixes {
-        check_checkpoint(&checkpoint_path(&dir, p), args.resume)?;
+        check_checkpoint(&checkpoint_path(&dir, p), args.resume || args.force)?;
     }
     let threads = thread_count(args.threads);
     let hint = format!(
@@ -200,10 +230,11 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
             1 | 5 => single_runs(plan, &dir, prefix, experiment, &mut files)?,
             _ => {
                 let ck = checkpoint_path(&dir, prefix);
-                let outcome = run_batch(
-                    plan,
-                    &command_line_batch(plan, threads, &ck, args.resume, &hint),
-                )?;
+                let opts = BatchOptions {
+                    force: args.force,
+                    ..command_line_batch(plan, threads, &ck, args.resume, &hint)
+                };
+                let outcome = run_batch(plan, &opts)?;
                 let (summaries, written) = write_batch_outputs(plan, &dir, prefix, &outcome)?;
                 checkpoints.extend(outcome.checkpoint);
                 files.extend(written);
@@ -249,6 +280,7 @@ pub fn cmd_paper(args: &PaperArgs) -> Result<()> {
         "git_revision": crate::batch::git_revision(),
         "threads": threads,
         "max_runs": args.max_runs,
+        "scenario_toml": folder.scenario_toml,
         "started_utc": started_utc,
         "timings": {
             "experiment_seconds": timings,

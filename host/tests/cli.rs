@@ -547,4 +547,15 @@ fn paper_writes_every_figure_and_the_summary() {
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metadata.json")).unwrap()).unwrap();
     assert_eq!(meta["experiments"].as_array().unwrap().len(), 6);
+    // A paper of other runs does not replace this one without --force.
+    let again = stopgo(
+        dir.path(),
+        &["paper", "--out", out.to_str().unwrap(), "--max-runs", "3"],
+    );
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert_eq!(again.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("max_runs = 2 there, 3 now") && err.contains("--force"),
+        "{err}"
+    );
 }

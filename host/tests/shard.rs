@@ -506,6 +506,11 @@ fn other_scenarios_folders_need_force_and_names_stay_in_out() {
         &["run", f, "--out", s(&out)],
         &["outputs of `mc`", "--force"],
     );
+    refused(
+        dir.path(),
+        &["paper", "--max-runs", "1", "--out", s(&out)],
+        &["outputs of `mc`, not `paper`", "--force"],
+    );
     assert_eq!(
         std::fs::read(out.join("runs.csv")).unwrap(),
         before,
