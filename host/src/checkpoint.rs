@@ -20,12 +20,13 @@
 //! Layout, all little-endian:
 //!
 //! ```text
-//! header   magic b"STOPGOck", version u32 = 2, writer [u8; 64] (who holds the file,
+//! header   magic b"STOPGOck", version u32 = 3, writer [u8; 64] (who holds the file,
 //!          UTF-8, NUL-padded), identity hash u64, units u64, curve_len u32,
 //!          shard index u32, shard count u32, identity length u32, identity bytes,
 //!          FNV-1a 64 of the header's bytes from the identity hash on
 //! record   tag u32 = 0x3152_554e ("NUR1"), arm u32, run u64,
 //!          min_spacing f64, guard_activations u64, overlaps u64, stopped_fraction f64,
+//!          guard_fallbacks u64, wave_speed f64 (m/s; NaN when the run had no wave),
 //!          curve_len x f64, FNV-1a 64 checksum of the record's preceding bytes
 //! ```
 //!
@@ -45,7 +46,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 const MAGIC: [u8; 8] = *b"STOPGOck";
-const VERSION: u32 = 2;
+const VERSION: u32 = 3;
 const WRITER_LEN: usize = 64;
 /// Offset of the writer field, and of the hashed part after it.
 const WRITER_AT: usize = 12;
@@ -223,7 +224,7 @@ impl Header {
     }
 
     fn record_len(&self) -> usize {
-        4 + 4 + 8 + 4 * 8 + self.curve_len as usize * 8 + 8
+        4 + 4 + 8 + 6 * 8 + self.curve_len as usize * 8 + 8
     }
 }
 
@@ -311,7 +312,7 @@ pub struct Record {
 
 /// Encodes one record (public for tests).
 pub fn encode_record(arm: u32, run: u64, r: &RunResult) -> Vec<u8> {
-    let mut b = Vec::with_capacity(4 + 4 + 8 + 32 + r.curve.len() * 8 + 8);
+    let mut b = Vec::with_capacity(4 + 4 + 8 + 48 + r.curve.len() * 8 + 8);
     b.extend_from_slice(&RECORD_TAG.to_le_bytes());
     b.extend_from_slice(&arm.to_le_bytes());
     b.extend_from_slice(&run.to_le_bytes());
@@ -324,12 +325,17 @@ pub fn encode_record(arm: u32, run: u64, r: &RunResult) -> Vec<u8> {
         guard_activations,
         overlaps,
         stopped_fraction,
+        guard_fallbacks,
+        wave_speed,
         curve,
     } = r;
     b.extend_from_slice(&min_spacing.to_bits().to_le_bytes());
     b.extend_from_slice(&guard_activations.to_le_bytes());
     b.extend_from_slice(&overlaps.to_le_bytes());
     b.extend_from_slice(&stopped_fraction.to_bits().to_le_bytes());
+    b.extend_from_slice(&guard_fallbacks.to_le_bytes());
+    let wave = wave_speed.unwrap_or(f64::NAN);
+    b.extend_from_slice(&wave.to_bits().to_le_bytes());
     for v in curve {
         b.extend_from_slice(&v.to_bits().to_le_bytes());
     }
@@ -346,7 +352,7 @@ fn decode_record(b: &[u8], curve_len: usize) -> Option<Record> {
         return None;
     }
     let curve = (0..curve_len)
-        .map(|j| f64::from_bits(u64_at(48 + 8 * j)))
+        .map(|j| f64::from_bits(u64_at(64 + 8 * j)))
         .collect();
     Some(Record {
         arm: u32_at(4),
@@ -356,6 +362,8 @@ fn decode_record(b: &[u8], curve_len: usize) -> Option<Record> {
             guard_activations: u64_at(24),
             overlaps: u64_at(32),
             stopped_fraction: f64::from_bits(u64_at(40)),
+            guard_fallbacks: u64_at(48),
+            wave_speed: Some(f64::from_bits(u64_at(56))).filter(|v| !v.is_nan()),
             curve,
         },
     })
@@ -830,6 +838,8 @@ mod tests {
             guard_activations: 3,
             overlaps: 0,
             stopped_fraction: 0.1 * seed,
+            guard_fallbacks: 2,
+            wave_speed: (seed > 1.0).then_some(-5.25 * seed),
             curve: vec![seed, f64::NAN, -0.0],
         }
     }
@@ -909,6 +919,8 @@ mod tests {
             guard_activations: 7,
             overlaps: 11,
             stopped_fraction: 0.375,
+            guard_fallbacks: 5,
+            wave_speed: Some(-4.75),
             curve: vec![0.5, 2.5, -3.0, 1e-300],
         };
         let b = encode_record(3, 1 << 40, &r);

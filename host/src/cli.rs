@@ -51,15 +51,19 @@ pub enum Command {
     /// Writes trajectories.csv (time,vehicle,kind,position,speed), space_time.png/.svg
     /// coloured by speed with intelligent vehicles drawn on top, on the ring also
     /// space_time_by_kind and speed_over_time, plus runs.csv, curves.csv and
-    /// metadata.json. With several kinds or MPRs, one set of files per arm.
+    /// metadata.json. An arm is one combination of the scenario's listed values (a
+    /// kind, an MPR and any swept field, such as sigma = [0.1, 0.5]); with several
+    /// arms, one set of files per arm, named by its values.
     Run(RunArgs),
     /// A Monte Carlo batch in parallel: metric curves with 95 % CI, per-run table, plots.
     ///
     /// Writes curves.csv (open road: each follower's speed std over the window; ring:
     /// cross-vehicle speed std at each step; mean, standard error and 95 % CI over runs),
     /// runs.csv (min spacing, guard activations, overlaps, stopped fraction, headline),
-    /// curves.png/.svg and metadata.json. Interrupted batches keep a checkpoint;
-    /// --resume finishes them with bit-identical output.
+    /// curves.png/.svg and metadata.json, for every arm: every kind at every MPR in every
+    /// combination of the swept fields (a list such as sigma = [0.1, 0.5] or a range
+    /// { from, to, steps }), each with one column per swept field. Interrupted batches
+    /// keep a checkpoint; --resume finishes them with bit-identical output.
     Mc(McArgs),
     /// Reproduces every experiment of docs/model.md §8 into one folder.
     ///
@@ -243,7 +247,7 @@ pub fn load_plan(args: &ScenarioArgs) -> Result<Plan> {
         Some(preset) => preset?,
         None => {
             let path = Path::new(&args.scenario);
-            let text = std::fs::read_to_string(path).map_err(|e| {
+            let text = crate::scenario::read_scenario_file(path).map_err(|e| {
                 InputError::new(format!(
                     "scenario `{}` is neither a preset (`stopgo scenarios` lists them) nor a \
                      readable TOML file: {e}",
@@ -358,7 +362,7 @@ fn cmd_scenarios() -> Result<()> {
 
 fn cmd_show(args: &ScenarioArgs) -> Result<()> {
     let plan = load_plan(args)?;
-    print!("{}", plan.scenario.to_commented_toml()?);
+    print!("{}", crate::plan::show(&plan)?);
     Ok(())
 }
 
@@ -371,12 +375,18 @@ pub struct RunFigures {
     pub by_kind: bool,
     /// Speed over time (ring).
     pub speed_over_time: bool,
+    /// Space-time coloured by speed with the fitted wave fronts drawn over
+    /// it, for the arms that have fronts to fit.
+    pub wave_fronts: bool,
 }
 
 impl RunFigures {
-    /// How many figures each arm gets.
+    /// How many figures each arm gets (at most).
     pub fn count(self) -> u64 {
-        u64::from(self.by_speed) + u64::from(self.by_kind) + u64::from(self.speed_over_time)
+        u64::from(self.by_speed)
+            + u64::from(self.by_kind)
+            + u64::from(self.speed_over_time)
+            + u64::from(self.wave_fronts)
     }
 }
 
@@ -392,12 +402,11 @@ pub fn write_run_outputs(
 ) -> Result<(Vec<Vec<RunResult>>, Vec<PathBuf>)> {
     let mut results = Vec::new();
     let mut files = Vec::new();
-    let n = plan.vehicles;
     for arm in 0..plan.arms.len() {
         let suffix = if plan.arms.len() == 1 {
             String::new()
         } else {
-            format!("_{}", plan.arms[arm].file_label(n))
+            format!("_{}", plan.file_label(arm))
         };
         let csv = dir.join(format!("{prefix}trajectories{suffix}.csv"));
         let (result, traj) = record_streaming(plan, arm, run, TrajectoryCsvWriter::create(&csv)?)?;
@@ -409,7 +418,7 @@ pub fn write_run_outputs(
                 &title,
                 &traj,
                 Colouring::BySpeed {
-                    max_speed: plan.params.free_flow_speed,
+                    max_speed: plan.setting(arm).params.free_flow_speed,
                 },
                 &[],
                 "",
@@ -425,6 +434,15 @@ pub fn write_run_outputs(
             files.extend(write_figure(
                 dir,
                 &format!("{prefix}space_time_by_kind{suffix}"),
+                &fig,
+            )?);
+        }
+        if figures.wave_fronts
+            && let Some(fig) = crate::figures::wave_front_figure(plan, &title, &traj)?
+        {
+            files.extend(write_figure(
+                dir,
+                &format!("{prefix}wave_fronts{suffix}"),
                 &fig,
             )?);
         }
@@ -506,6 +524,7 @@ fn cmd_run(args: &RunArgs) -> Result<()> {
         by_speed: true,
         by_kind: ring,
         speed_over_time: ring,
+        wave_fronts: false,
     };
     crate::simulate::check_run_output_size(&plan, figures.count(), args.force)?;
     let dir = match &args.out {
@@ -531,11 +550,11 @@ fn cmd_run(args: &RunArgs) -> Result<()> {
         "wall_seconds": started.elapsed().as_secs_f64(),
     });
     write_metadata(&dir, &meta)?;
-    for (arm, r) in plan.arms.iter().zip(&results) {
+    for (arm, r) in results.iter().enumerate() {
         let r = &r[0];
         println!(
             "{:<12} {} = {:.4} m/s, min spacing {:.3} m, guard activations {}, overlaps {}, stopped {:.4}",
-            arm.label(plan.vehicles),
+            plan.label(arm),
             crate::output::headline_name(&plan),
             r.headline(),
             r.min_spacing,
@@ -656,6 +675,7 @@ fn cmd_mc(args: &McArgs) -> Result<()> {
         ck.finish()?;
     }
     print_headlines(&plan, &summaries);
+    print_waves(&plan, &outcome.results);
     println!(
         "{} runs in {:.2} s on {threads} thread(s); wrote {}",
         plan.arms.len() as u64 * plan.runs,
@@ -761,14 +781,29 @@ pub fn command_line_batch<'a>(
     }
 }
 
+/// Prints each arm's wave speed beside Newell's and Sugiyama's (km/h), for
+/// the arms where any run had a wave to measure.
+pub fn print_waves(plan: &Plan, results: &[Vec<RunResult>]) {
+    print_wave_summaries(plan, &crate::stats::wave_summaries(plan, results));
+}
+
+/// [`print_waves`] of the arms' wave summaries.
+pub fn print_wave_summaries(plan: &Plan, waves: &[crate::stats::WaveSummary]) {
+    for (arm, w) in waves.iter().enumerate() {
+        if w.runs_with_wave > 0 {
+            println!("{:<12} {}", plan.label(arm), w.text());
+        }
+    }
+}
+
 /// Prints each arm's headline estimate.
 pub fn print_headlines(plan: &Plan, summaries: &[ArmSummary]) {
     let name = crate::output::headline_name(plan);
-    for (arm, s) in plan.arms.iter().zip(summaries) {
+    for (arm, s) in summaries.iter().enumerate() {
         let h = s.headline;
         println!(
             "{:<12} {name} = {:.4} m/s (95 % CI {:.4} to {:.4}, {} runs)",
-            arm.label(plan.vehicles),
+            plan.label(arm),
             h.mean,
             h.ci_low,
             h.ci_high,

@@ -37,6 +37,7 @@ use crate::output::{
 use crate::plan::Plan;
 use crate::scenario::Scenario;
 use crate::simulate::RunResult;
+use crate::stats::{WaveSummary, wave_summaries, wave_summary};
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -306,6 +307,15 @@ pub fn read_batch(dirs: &[PathBuf]) -> Result<(Plan, Vec<RunResult>)> {
     Ok((batch.plan, results))
 }
 
+/// `result` of unit `u` with its curve cut back to its arm's length: a
+/// sweep's shorter curves are padded to the longest in the checkpoint
+/// records (see [`crate::batch::curve_len`]).
+fn unpadded(plan: &Plan, u: u64, mut result: RunResult) -> RunResult {
+    let (arm, _) = unit_of(plan, u);
+    result.curve.truncate(plan.curve_len(arm));
+    result
+}
+
 /// Every unit's result, read one shard at a time.
 fn read_all(batch: &Batch) -> Result<Vec<RunResult>> {
     let arms = batch.plan.arms.len() as u64;
@@ -327,7 +337,7 @@ fn read_all(batch: &Batch) -> Result<Vec<RunResult>> {
             let slot = &mut slots[u as usize];
             let new = slot.is_none();
             if new {
-                *slot = Some(result);
+                *slot = Some(unpadded(&batch.plan, u, result));
             }
             new
         })?;
@@ -395,9 +405,15 @@ fn index_all(batch: &Batch) -> Result<Vec<(u32, u64)>> {
 /// The streaming reduce: each arm's runs read back from the shards in run
 /// order, twice (the two passes of [`ArmReducer`]), the first pass writing
 /// their rows of `runs.csv` at `runs_path` as they come. Returns the arms'
-/// summaries: the bytes of [`crate::batch::reduce`] and
-/// [`crate::output::runs_csv`] of the whole batch, without holding it.
-fn stream_reduce(batch: &Batch, index: &[(u32, u64)], runs_path: &Path) -> Result<Vec<ArmSummary>> {
+/// summaries and wave speeds: the bytes of [`crate::batch::reduce`],
+/// [`crate::output::runs_csv`] and [`crate::stats::wave_summaries`] of the
+/// whole batch, without holding it (a wave summary keeps one arm's wave
+/// speeds, one number a run, while the arm is read).
+fn stream_reduce(
+    batch: &Batch,
+    index: &[(u32, u64)],
+    runs_path: &Path,
+) -> Result<(Vec<ArmSummary>, Vec<WaveSummary>)> {
     let plan = &batch.plan;
     let mut readers = batch
         .shards
@@ -414,17 +430,20 @@ fn stream_reduce(batch: &Batch, index: &[(u32, u64)], runs_path: &Path) -> Resul
                 batch.shards[k as usize].dir.display()
             );
         }
-        Ok(r.result)
+        Ok(unpadded(plan, u, r.result))
     };
     let arms = plan.arms.len() as u64;
     let mut csv = TrajectoryCsvWriter::with_header(runs_path, &runs_csv_header(plan))?;
     let mut rows = String::new();
     let mut summaries = Vec::with_capacity(plan.arms.len());
+    let mut waves = Vec::with_capacity(plan.arms.len());
     for arm in 0..plan.arms.len() {
-        let mut acc = ArmReducer::new(curve_len(plan));
+        let mut acc = ArmReducer::new(plan.curve_len(arm));
+        let mut speeds = Vec::with_capacity(plan.runs as usize);
         for run in 0..plan.runs {
             let r = read(run * arms + arm as u64)?;
             acc.add(&r);
+            speeds.push(r.wave_speed);
             rows.clear();
             runs_csv_rows(&mut rows, plan, arm, run, std::slice::from_ref(&r));
             csv.write_text(&rows)?;
@@ -434,9 +453,11 @@ fn stream_reduce(batch: &Batch, index: &[(u32, u64)], runs_path: &Path) -> Resul
             acc.add_deviation(&read(run * arms + arm as u64)?);
         }
         summaries.push(acc.finish());
+        let p = plan.setting(arm).params;
+        waves.push(wave_summary(&speeds, p.jam_spacing, p.time_gap));
     }
     csv.finish()?;
-    Ok(summaries)
+    Ok((summaries, waves))
 }
 
 /// Runs `stopgo merge`.
@@ -459,10 +480,10 @@ pub fn cmd_merge(args: &MergeArgs) -> Result<()> {
     clean_temporaries(&dir);
     check_folder(&dir, &folder_of(plan, "mc")?, args.force)?;
     let write_start = Instant::now();
-    let (summaries, files) = if streamed {
-        let summaries = stream_reduce(&batch, &index, &dir.join("runs.csv"))?;
+    let (summaries, waves, files) = if streamed {
+        let (summaries, waves) = stream_reduce(&batch, &index, &dir.join("runs.csv"))?;
         let files = write_reduced_outputs(plan, &dir, "", &summaries, |_| Ok(()))?;
-        (summaries, files)
+        (summaries, waves, files)
     } else {
         let outcome = BatchOutcome {
             results: into_arms(plan, results),
@@ -470,7 +491,9 @@ pub fn cmd_merge(args: &MergeArgs) -> Result<()> {
             elapsed: read,
             checkpoint: None,
         };
-        write_batch_outputs(plan, &dir, "", &outcome)?
+        let (summaries, files) = write_batch_outputs(plan, &dir, "", &outcome)?;
+        let waves = wave_summaries(plan, &outcome.results);
+        (summaries, waves, files)
     };
     let mut meta = batch_metadata(plan, 1, 0, &files, &started_utc)?;
     meta["timings"] = serde_json::json!({
@@ -482,6 +505,7 @@ pub fn cmd_merge(args: &MergeArgs) -> Result<()> {
     });
     write_metadata(&dir, &meta)?;
     print_headlines(plan, &summaries);
+    crate::cli::print_wave_summaries(plan, &waves);
     println!(
         "merged {} shard(s) of batch {:016x}: {} runs{}; wrote {}",
         dirs.len(),

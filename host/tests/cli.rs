@@ -207,7 +207,7 @@ fn run_index_k_is_run_k_of_the_batch() {
             &["mc", f, "--out", mc.to_str().unwrap(), "--threads", "2"],
         );
         let (header, batch_rows) = csv(&mc.join("runs.csv"));
-        assert_eq!(&header[..4], ["kind", "mpr", "intelligent", "run"]);
+        assert_eq!(&header[..4], ["kind", "mpr", "intelligent_vehicles", "run"]);
         for k in [0, 2] {
             let one = dir.path().join(format!("run-{name}-{k}"));
             ok(
@@ -263,9 +263,9 @@ fn mc_writes_curves_runs_plots_and_metadata() {
         [
             "kind",
             "mpr",
-            "intelligent",
+            "intelligent_vehicles",
             "vehicle",
-            "mean",
+            "speed_std_mean",
             "std_error",
             "ci95_low",
             "ci95_high",
@@ -286,18 +286,20 @@ fn mc_writes_curves_runs_plots_and_metadata() {
         [
             "kind",
             "mpr",
-            "intelligent",
+            "intelligent_vehicles",
             "run",
             "min_spacing",
             "guard_activations",
+            "guard_fallbacks",
             "overlaps",
             "stopped_fraction",
             "last_vehicle_speed_std",
-            "mean_vehicle_speed_std"
+            "mean_vehicle_speed_std",
+            "wave_speed_kmh"
         ]
     );
     assert_eq!(runs.len(), 3 * 6);
-    for column in [1, 4, 7, 8, 9] {
+    for column in [1, 4, 8, 9, 10] {
         assert_float_column(&runs, column);
     }
     // The per-run platoon average agrees with the curves: the mean over runs
@@ -308,7 +310,7 @@ fn mc_writes_curves_runs_plots_and_metadata() {
         let from_runs = mean(
             runs.iter()
                 .filter(|r| r[0] == arm)
-                .map(|r| r[9].parse().unwrap())
+                .map(|r| r[10].parse().unwrap())
                 .collect(),
         );
         let from_curves = mean(

@@ -36,6 +36,21 @@ runs = 5
 seed = 3
 "#;
 
+/// A sweep whose arms' curves differ in length (two horizons on the ring),
+/// so that the shards' records of the shorter arms are padded.
+const SWEEP: &str = r#"
+road = "ring"
+ring_length = 300
+vehicles = 12
+kind = "MAV"
+mpr = 0.25
+horizon = [15, 30]
+sigma = [0.25, 0.5]
+warmup = 0
+runs = 4
+seed = 9
+"#;
+
 /// A batch long enough to be caught running (debug build: several seconds).
 const LONG: &str = r#"
 road = "ring"
@@ -181,22 +196,24 @@ fn curve_bytes(dir: &Path) -> u64 {
 /// metadata.json up to the process fields). The limit is forced through
 /// STOPGO_MERGE_MEMORY_BYTES: 0, and one byte below the batch's curves;
 /// at exactly their size the merge holds them. Shards run on 2 threads,
-/// so their records are not in run order in the files.
+/// so their records are not in run order in the files; a sweep's shorter
+/// curves are padded in them.
 #[test]
 fn a_streamed_merge_writes_the_bytes_of_one_mc() {
     let dir = tempfile::tempdir().unwrap();
-    for (name, text) in [("ring", RING), ("open", OPEN)] {
+    for (name, text) in [("ring", RING), ("open", OPEN), ("sweep", SWEEP)] {
         let file = scenario(dir.path(), name, text);
         let f = s(&file);
         let whole = dir.path().join(format!("{name}-whole"));
         ok(dir.path(), &["mc", f, "--threads", "1", "--out", s(&whole)]);
-        let bytes = curve_bytes(&whole);
         let shards = shard_dirs(dir.path(), f, 3, "2");
-        for (limit, streamed) in [
-            ("0".to_string(), true),
-            ((bytes - 1).to_string(), true),
-            (bytes.to_string(), false),
-        ] {
+        let mut limits = vec![("0".to_string(), true)];
+        if name != "sweep" {
+            let bytes = curve_bytes(&whole);
+            limits.push(((bytes - 1).to_string(), true));
+            limits.push((bytes.to_string(), false));
+        }
+        for (limit, streamed) in limits {
             let merged = dir.path().join(format!("{name}-merged-{limit}"));
             let out = merge_with_limit(dir.path(), &limit, &merged, &shards);
             let said = String::from_utf8_lossy(&out.stdout).into_owned();
