@@ -220,6 +220,10 @@ pub struct PaperArgs {
     /// pipeline (the summary and metadata.json record it). Default: no cap.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     pub max_runs: Option<u64>,
+    /// Write into a folder that holds other outputs (another command's, or a
+    /// paper of other --max-runs), replacing them.
+    #[arg(long, conflicts_with = "resume")]
+    pub force: bool,
 }
 
 fn parse_seed_arg(text: &str) -> Result<u64, String> {
@@ -465,18 +469,35 @@ pub fn write_batch_outputs(
     outcome: &BatchOutcome,
 ) -> Result<(Vec<ArmSummary>, Vec<PathBuf>)> {
     let summaries = reduce(&outcome.results);
+    let files = write_reduced_outputs(plan, dir, prefix, &summaries, |runs| {
+        write_atomic(runs, &runs_csv(plan, &outcome.results, 0))
+    })?;
+    Ok((summaries, files))
+}
+
+/// The files of [`write_batch_outputs`] from a batch's reduced `summaries`,
+/// with `write_runs` writing the per-run table at the path it is given
+/// (a merge that streams its runs has written it already). Returns the
+/// files, in the order `metadata.json` lists them.
+pub fn write_reduced_outputs(
+    plan: &Plan,
+    dir: &Path,
+    prefix: &str,
+    summaries: &[ArmSummary],
+    write_runs: impl FnOnce(&Path) -> Result<()>,
+) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     let curves = dir.join(format!("{prefix}curves.csv"));
-    write_atomic(&curves, &curves_csv(plan, &summaries))?;
+    write_atomic(&curves, &curves_csv(plan, summaries))?;
     files.push(curves);
     let runs = dir.join(format!("{prefix}runs.csv"));
-    write_atomic(&runs, &runs_csv(plan, &outcome.results, 0))?;
+    write_runs(&runs)?;
     files.push(runs);
     let title = crate::figures::batch_title(plan);
-    for (suffix, fig) in curve_figures(plan, &title, &summaries)? {
+    for (suffix, fig) in curve_figures(plan, &title, summaries)? {
         files.extend(write_figure(dir, &format!("{prefix}curves{suffix}"), &fig)?);
     }
-    Ok((summaries, files))
+    Ok(files)
 }
 
 pub(crate) fn file_names(files: &[PathBuf]) -> Vec<String> {
@@ -764,10 +785,12 @@ pub fn command_line_batch<'a>(
 /// Prints each arm's wave speed beside Newell's and Sugiyama's (km/h), for
 /// the arms where any run had a wave to measure.
 pub fn print_waves(plan: &Plan, results: &[Vec<RunResult>]) {
-    for (arm, w) in crate::stats::wave_summaries(plan, results)
-        .iter()
-        .enumerate()
-    {
+    print_wave_summaries(plan, &crate::stats::wave_summaries(plan, results));
+}
+
+/// [`print_waves`] of the arms' wave summaries.
+pub fn print_wave_summaries(plan: &Plan, waves: &[crate::stats::WaveSummary]) {
+    for (arm, w) in waves.iter().enumerate() {
         if w.runs_with_wave > 0 {
             println!("{:<12} {}", plan.label(arm), w.text());
         }
