@@ -136,12 +136,21 @@ class Arm:
 
 
 # How a swept field's value names the study variant, and its type in the scenario.
+def sigma_variant(v):
+    """A constant sigma is `s0.25`; a table (`0:0.1;25:0.35`, as runs.csv writes it) is
+    `rising` or `falling` by its first and last sigma."""
+    if ":" not in v:
+        return f"s{float(v):.2f}"
+    pts = [tuple(float(x) for x in p.split(":")) for p in v.split(";")]
+    return "rising" if pts[-1][1] > pts[0][1] else "falling" if pts[-1][1] < pts[0][1] else "flat"
+
+
 VARIANT = {
-    "sigma": (lambda v: f"s{float(v):.2f}", float),
+    "sigma": (sigma_variant, lambda v: v if ":" in v else float(v)),
     "placement": (str, str),
     "anticipation_depth": (lambda v: f"k{int(v)}", int),
     "group_aggregation": (str, str),
-    "guard": (lambda v: "on" if v in ("true", "exact", "conservative") else "off",
+    "guard": (lambda v: {"true": "exact", "false": "off"}.get(v, v),
               lambda v: v == "true" if v in ("true", "false") else v),
 }
 
@@ -262,7 +271,47 @@ def guard_cols(arm):
         "min_spacing_min": min(ms),
         "overlaps_total": ov,
         "stopped_fraction_mean": sum(st) / len(st),
+        "guard_fallbacks_mean": sum(int(r.get("guard_fallbacks") or 0) for r in arm.runs) / len(g),
+        "overlaps_mean": ov / len(g),
+        "overlaps_runs_with_any": sum(1 for r in arm.runs if int(r["overlaps"]) > 0) / len(g),
     }
+
+
+NEWELL_KMH = -18.0  # -s_j / tau = -7.5 m / 1.5 s = -5 m/s (docs/model.md §7)
+SUGIYAMA_KMH = -20.0  # observed on a real ring, Sugiyama et al. 2008 (docs/model.md §7)
+
+
+def wave_stats(arm):
+    """The per-run wave speed (km/h, runs.csv's wave_speed_kmh, empty when the run has
+    no wave to measure): mean with 95 % CI over the runs that have one, and their count."""
+    w = [float(r["wave_speed_kmh"]) for r in arm.runs if r.get("wave_speed_kmh")]
+    if len(w) >= 2:
+        est = mean_ci(w)
+    elif w:
+        est = (w[0], float("nan"), float("nan"), float("nan"), 1)
+    else:
+        est = (float("nan"),) * 4 + (0,)
+    return est, len(w), len(arm.runs)
+
+
+def wave_cols(arm):
+    est, n, total = wave_stats(arm)
+    return {
+        "wave_speed_kmh_mean": est[0],
+        "wave_speed_kmh_se": est[1],
+        "wave_speed_kmh_ci95_low": est[2],
+        "wave_speed_kmh_ci95_high": est[3],
+        "wave_runs": n,
+    }
+
+
+def wave_text(arm):
+    est, n, total = wave_stats(arm)
+    if n == 0:
+        return f"none (0 of {total})"
+    if n == 1:
+        return f"{est[0]:.2f} (1 of {total})"
+    return f"{fmt(est, 2)} ({n} of {total})"
 
 
 def curve_average(study, arm):
@@ -340,6 +389,8 @@ class Writer:
         row[f"{name}_conservative_ci95_low"] = avg[2]
         row[f"{name}_conservative_ci95_high"] = avg[3]
         row.update(guard_cols(arm))
+        if study.ring:
+            row.update(wave_cols(arm))
         self.arm_rows.append(row)
         return est
 
@@ -486,6 +537,152 @@ def guard_section(w, studies, road):
             rows)
 
 
+GUARD_MODES = ("exact", "conservative", "off")
+
+
+def guardmodes_section(w, studies, road):
+    """Every kind at every MPR under the three guard modes (docs/model.md §2.1), paired."""
+    files = {m: studies.get(f"guardmodes-{road}-{m}") for m in GUARD_MODES}
+    if any(f is None for f in files.values()):
+        return
+    ring = road == "ring"
+    off = files["off"]
+    w.h(f"### Guard modes exact, conservative, off: {road_title(ring)}")
+    w.p("Headline (last point) per mode and paired differences (same noise and placement per run). "
+        "Counters are per run (mean over runs); overlaps are spacings below l_min (counted in every "
+        "mode, only `off` has any). Check: where `off` has no overlap in any run, the expectation is "
+        "|exact - off| < one standard error (SE) of the off arm's mean; `identical` counts the runs "
+        "without an `off` overlap whose exact and off headlines are bit-identical.")
+    w.p("")
+    rows, rows2 = [], []
+    for m, st in files.items():
+        for key in st.order:
+            w.record_arm(st, f"guard={m}", st.arms[key])
+    for key in off.order:
+        arms = {m: st.arms[key] for m, st in files.items()}
+        label = arms["off"].label
+        h = {m: a.headline() for m, a in arms.items()}
+        est = {m: mean_ci(v) for m, v in h.items()}
+        diffs = []
+        for a, b in (("off", "exact"), ("off", "conservative"), ("conservative", "exact")):
+            d = paired_diff(h[a], h[b])
+            w.record_cmp("guard modes", road, f"{label}: guard {b} - {a}", f"guard={a}",
+                         f"guard={b}", "difference", d)
+            diffs.append(d)
+        rows.append([label] + [fmt(est[m]) for m in GUARD_MODES]
+                    + [fmt_signed(d) + f" (SE {d[1]:.4f})" for d in diffs])
+        g = {m: guard_cols(a) for m, a in arms.items()}
+        ov_runs = [int(r["overlaps"]) for r in arms["off"].runs]
+        clean = [k for k, o in enumerate(ov_runs) if o == 0]
+        same = sum(1 for k in clean if h["exact"][k] == h["off"][k])
+        d_eo = diffs[0]
+        se_off = est["off"][1]
+        within = abs(d_eo[0]) < se_off if se_off > 0 else d_eo[0] == 0
+        sign = "<" if within else ">="
+        if sum(ov_runs) == 0:
+            check = ("holds" if within else "FAILS") + f": {abs(d_eo[0]):.4f} {sign} SE {se_off:.4f}"
+        else:
+            check = (f"not expected (off overlaps in {len(ov_runs) - len(clean)} runs): "
+                     f"{abs(d_eo[0]):.4f} {sign} SE {se_off:.4f}")
+        rows2.append([label,
+                      f"{g['off']['overlaps_mean']:.2f} ({len(ov_runs) - len(clean)} of {len(ov_runs)})",
+                      f"{g['off']['min_spacing_min']:.2f}",
+                      f"{g['exact']['guard_mean']:.1f}", f"{g['exact']['guard_fallbacks_mean']:.2f}",
+                      f"{g['conservative']['guard_mean']:.1f}",
+                      f"{g['exact']['overlaps_total']} / {g['conservative']['overlaps_total']}",
+                      f"{same} of {len(clean)}", check])
+    w.table(["arm"] + [f"{m} (last point)" for m in GUARD_MODES]
+            + ["exact - off", "conservative - off", "exact - conservative"], rows)
+    w.p("")
+    w.table(["arm", "overlaps/run, off (runs with any)", "min spacing off, m", "exact act./run",
+             "exact fallbacks/run", "conservative act./run", "overlaps exact / cons. (total)",
+             "identical exact = off (runs without off overlap)", "exact vs off: |diff| < SE(off)?"],
+            rows2)
+    if ring:
+        w.p("")
+        w.p(f"Wave speed on the ring (km/h, mean [95 % CI] over the runs with a wave; Newell's "
+            f"-s_j/tau = {NEWELL_KMH:g} km/h, Sugiyama et al. 2008 about {SUGIYAMA_KMH:g} km/h):")
+        w.p("")
+        w.table(["arm"] + [f"wave km/h, {m} (runs with a wave)" for m in GUARD_MODES],
+                [[files["off"].arms[key].label] + [wave_text(files[m].arms[key]) for m in GUARD_MODES]
+                 for key in off.order])
+
+
+SIGMAV = ("rising", "falling", "s0.25")
+
+
+def sigmav_section(w, studies, road):
+    """sigma(v) rising and falling with speed vs the constant of the same visited mean."""
+    files = {v: studies.get(f"sigmav-{road}-{v}") for v in SIGMAV}
+    if any(f is None for f in files.values()):
+        return
+    ring = road == "ring"
+    const = files["s0.25"]
+    w.h(f"### Speed-dependent sigma(v): {road_title(ring)}")
+    w.p("Tables (speed m/s: sigma m/s): "
+        + "; ".join(f"{v} `{files[v].scenario['sigma']}`" for v in SIGMAV[:2])
+        + "; constant 0.25. Paired differences of the headline (last point), same noise and "
+        "placement per run.")
+    w.p("")
+    rows = []
+    for v, st in files.items():
+        for key in st.order:
+            w.record_arm(st, f"sigma={v}", st.arms[key])
+    for key in const.order:
+        arms = {v: st.arms[key] for v, st in files.items()}
+        label = arms["s0.25"].label
+        h = {v: a.headline() for v, a in arms.items()}
+        diffs = []
+        for a, b in (("s0.25", "rising"), ("s0.25", "falling"), ("falling", "rising")):
+            d = paired_diff(h[a], h[b])
+            w.record_cmp("sigma(v)", road, f"{label}: sigma {b} - {a}", f"sigma={a}",
+                         f"sigma={b}", "difference", d)
+            diffs.append(d)
+        ratios = []
+        if not arms["s0.25"].baseline:
+            for v in SIGMAV:
+                hv = files[v].arm("HV")
+                r = paired_ratio(hv.headline(), h[v])
+                w.record_cmp("sigma(v)", road, f"{label} / all-HV at sigma={v}", "all-HV", label,
+                             "ratio", r)
+                ratios.append(fmt(r))
+        else:
+            ratios = ["1"] * 3
+        row = ([label] + [fmt(mean_ci(h[v])) for v in SIGMAV] + [fmt_signed(d) for d in diffs]
+               + ratios + [f"{guard_cols(arms[v])['stopped_fraction_mean']:.4f}" for v in SIGMAV])
+        if ring:
+            row += [wave_text(arms[v]) for v in SIGMAV]
+        rows.append(row)
+    header = (["arm"] + [f"{v} (last point)" for v in ("rising", "falling", "constant")]
+              + ["rising - constant", "falling - constant", "rising - falling"]
+              + [f"ratio to all-HV, {v}" for v in ("rising", "falling", "constant")]
+              + [f"stopped frac., {v}" for v in ("rising", "falling", "constant")])
+    if ring:
+        header += [f"wave km/h, {v} (runs with a wave)" for v in ("rising", "falling", "constant")]
+    w.table(header, rows)
+
+
+def wave_section(w, studies):
+    """The wave speed of the ring arms of the other studies."""
+    rows = []
+    for name in sorted(studies):
+        st = studies[name]
+        if not st.ring or name.startswith(("guardmodes-", "sigmav-")):
+            continue
+        for key in st.order:
+            arm = st.arms[key]
+            if any(r.get("wave_speed_kmh") is not None for r in arm.runs):
+                rows.append([name, arm.label, wave_text(arm)])
+    if not rows:
+        return
+    w.h("### Wave speed on the ring, every other study (km/h)")
+    w.p(f"Mean [95 % CI] over the runs with a wave to measure (runs.csv `wave_speed_kmh`, "
+        f"docs/model.md §7.1), beside Newell's -s_j/tau = {NEWELL_KMH:g} km/h and Sugiyama et al. "
+        f"(2008, 22 cars on 230 m) about {SUGIYAMA_KMH:g} km/h.")
+    w.p("")
+    w.table(["study variant", "arm", "wave speed, km/h (runs with a wave)"], rows)
+
+
 def write_csv(path, rows):
     if not rows:
         return
@@ -545,6 +742,11 @@ def main():
 
     for road in ("open", "ring"):
         guard_section(w, studies, road)
+    for road in ("open", "ring"):
+        guardmodes_section(w, studies, road)
+    for road in ("open", "ring"):
+        sigmav_section(w, studies, road)
+    wave_section(w, studies)
 
     timings = os.path.join(args.results, "timings.tsv")
     if os.path.isfile(timings):
