@@ -122,3 +122,45 @@ fn every_sweep_arm_is_bit_for_bit_the_file_it_replaced() {
     }
     assert_eq!(sweeps.len(), 10);
 }
+
+/// The guard-mode and sigma(v) studies (STUDIES.md §7 and §6) are the
+/// experiments STUDIES.md describes: every kind at 1, 2 and 5 % under the
+/// three guard modes, and sigma tables rising and falling with slope 0.01
+/// through sigma = 0.25 at the mean speed the noisy vehicles visit, against
+/// the constant 0.25.
+#[test]
+fn the_guard_mode_and_sigma_v_studies_sweep_what_studies_md_says() {
+    use stopgo_kernel::GuardMode;
+    for road in ["open", "ring"] {
+        let p = plan(
+            &root().join(format!("studies/guardmodes-{road}.toml")),
+            false,
+        );
+        assert_eq!(p.swept, ["guard"], "{road}");
+        let modes: Vec<GuardMode> = p.settings.iter().map(|s| s.params.guard).collect();
+        assert_eq!(
+            modes,
+            [GuardMode::Exact, GuardMode::Conservative, GuardMode::Off]
+        );
+        // 7 kinds: the all-HV baseline and 6 kinds x 3 MPRs per mode.
+        assert_eq!(p.arms.len(), 3 * (1 + 6 * 3), "{road}");
+        let mprs: Vec<f64> = p.arms[..4].iter().map(|a| a.mpr).collect();
+        assert_eq!(mprs[1..], [0.01, 0.02, 0.05], "{road}: {mprs:?}");
+
+        let p = plan(&root().join(format!("studies/sigmav-{road}.toml")), false);
+        assert_eq!(p.swept, ["sigma"], "{road}");
+        assert_eq!(p.settings.len(), 3);
+        // The mean speed of the noisy vehicles: the leader's V(22 m) on the
+        // open road, V(L / N) = 15 m/s on the ring (STUDIES.md §6 measures it).
+        let pivot = if road == "open" { 14.5 / 1.5 } else { 15.0 };
+        for (setting, slope) in p.settings.iter().zip([0.01, -0.01]) {
+            let sigma = setting.params.sigma;
+            // Written to 6 decimals in the file.
+            assert!((sigma.at(pivot) - 0.25).abs() < 1e-6, "{road}: {sigma:?}");
+            let rise = (sigma.at(25.0) - sigma.at(0.0)) / 25.0;
+            assert!((rise - slope).abs() < 1e-7, "{road}: {sigma:?}");
+            assert_eq!(sigma.points().len(), 2);
+        }
+        assert_eq!(p.settings[2].params.sigma.constant_value(), Some(0.25));
+    }
+}
