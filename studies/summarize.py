@@ -7,7 +7,9 @@ Reads out/studies/<name>/{metadata.json,runs.csv,curves.csv} for every study
 studies/<study>-<road>.toml, a sweep: each setting of its swept field (one column of
 runs.csv and curves.csv) is read as the study variant <study>-<road>-<variant>, e.g.
 sigma-ring-s0.10, placement-open-even, depth-ring-k3, pc-open-min, guard-ring-off (the
-names of the one-file-per-variant layout the sweeps replaced). It writes
+names of the one-file-per-variant layout the sweeps replaced); guardmodes-open-exact (the
+guard modes), sigmav-ring-rising / -falling / -s0.25 (a sigma table is named by its
+slope). It writes
 
     studies/summary/arms_open.csv    one row per (study file, arm): estimates with 95 % CI
     studies/summary/arms_ring.csv    (open road and ring have different curve points)
@@ -24,7 +26,9 @@ differences d_k = b_k - a_k and give mean(d) +- t(0.975, n-1) sd(d)/sqrt(n). A r
 mean(b)/mean(a) gets the delta-method interval of a ratio estimator,
 se = sd(b_k - R a_k) / (sqrt(n) mean(a)). The per-run quantity is the CLI's headline:
 the last follower's speed std over the window (open road) or the cross-vehicle speed
-std at the horizon (ring), the only per-run metric runs.csv carries.
+std at the horizon (ring). The ring's wave speed (runs.csv wave_speed_kmh, empty when a
+run has no wave) is averaged over the runs that have one, beside Newell's -18 km/h and
+Sugiyama's -20 km/h.
 """
 
 import argparse
