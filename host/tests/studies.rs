@@ -1,10 +1,12 @@
 //! STUDIES.md's numbers survive the move from 26 scenario files to a few
-//! sweep files: every arm of every `studies/*.toml` sweep gives, run by run
-//! and bit for bit, the rows of the per-value file it replaced (kept under
+//! sweep files: every arm of the ten sweeps `studies/{sigma,placement,depth,
+//! pc,guard}-{open,ring}.toml` gives, run by run and bit for bit, the rows
+//! of the per-value file it replaced (kept under
 //! `host/tests/data/studies-before-sweeps/`). Both batches use the same
 //! seed and run indices, so this holds for any run count; the test uses 2
 //! runs per arm to stay fast, and STUDIES.md's 200 runs are the same
-//! computation repeated.
+//! computation repeated. The later studies (guard modes, sigma(v)) have no
+//! predecessor; the second test checks that they sweep what STUDIES.md says.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
