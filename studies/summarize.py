@@ -600,7 +600,7 @@ def guardmodes_section(w, studies, road):
     w.p("")
     w.table(["arm", "overlaps/run, off (runs with any)", "min spacing off, m", "exact act./run",
              "exact fallbacks/run", "conservative act./run", "overlaps exact / cons. (total)",
-             "identical exact = off (runs without off overlap)", "exact vs off: |diff| < SE(off)?"],
+             "identical exact = off (runs without off overlap)", "exact vs off: abs(diff) < SE(off)?"],
             rows2)
     if ring:
         w.p("")
