@@ -269,28 +269,20 @@ impl fmt::Display for FmuError {
 
 impl std::error::Error for FmuError {}
 
-/// A float for a message, at most 24 characters: Rust's shortest
-/// round-trip form, in scientific notation when the plain form is longer
-/// (`5e-324`, not 330 digits).
+/// A float for a message, at most 24 characters (`5e-324`, not 330
+/// digits): the kernel's [`Short`](stopgo_kernel::error::Short), one
+/// definition for the FMU, the CLI and the kernel's own errors.
 pub fn short(value: f64) -> String {
-    let plain = format!("{value}");
-    if plain.len() <= 24 {
-        plain
-    } else {
-        format!("{value:e}")
-    }
+    stopgo_kernel::error::Short(value).to_string()
 }
 
 /// Longest echoed input in a message, in characters.
-pub const ECHO_LIMIT: usize = 200;
+pub const ECHO_LIMIT: usize = stopgo_kernel::error::ECHO_LIMIT;
 
 /// `text` for a message: cut after [`ECHO_LIMIT`] characters, saying how
-/// long it was.
+/// long it was (the kernel's [`Echo`](stopgo_kernel::error::Echo)).
 pub fn echo(text: &str) -> String {
-    match text.char_indices().nth(ECHO_LIMIT) {
-        None => text.to_owned(),
-        Some((at, _)) => format!("{}... ({} bytes in all)", &text[..at], text.len()),
-    }
+    stopgo_kernel::error::Echo(text).to_string()
 }
 
 impl From<ConfigError> for FmuError {
@@ -338,7 +330,7 @@ mod tests {
         let long = "x".repeat(1 << 20);
         let e = echo(&long);
         assert!(e.len() < 240, "{}", e.len());
-        assert!(e.ends_with("(1048576 bytes in all)"), "{e}");
+        assert!(e.ends_with("(1048576 characters in all)"), "{e}");
         // Cut on a character boundary.
         let wide = "é".repeat(300);
         assert!(echo(&wide).starts_with(&"é".repeat(200)));

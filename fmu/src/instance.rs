@@ -1239,8 +1239,7 @@ mod tests {
         inst.enter_initialization_mode().unwrap();
         let e = inst.exit_initialization_mode().unwrap_err();
         assert!(
-            e.to_string()
-                .starts_with("startTime = 100000000000000000000 is too large"),
+            e.to_string().starts_with("startTime = 1e20 is too large"),
             "{e}"
         );
         assert!(
@@ -1284,7 +1283,7 @@ mod tests {
         let e = inst.do_step(0.0, 1.5e19).unwrap_err();
         assert!(
             e.to_string()
-                .starts_with("the step to time 15000000000000000000 needs 1000000000000"),
+                .starts_with("the step to time 1.5e19 needs 10000000000000010000 kernel steps"),
             "{e}"
         );
         assert!(

@@ -179,31 +179,20 @@ impl<'de> Deserialize<'de> for Seed {
     }
 }
 
-/// A float in short form for messages and labels: Rust's shortest
-/// round-trip text, in exponent form when that is shorter than about 24
-/// characters would allow (`1e308`, not 309 digits).
+/// A float in short form for messages and labels (`1e308`, not 309
+/// digits): the kernel's [`Short`](stopgo_kernel::error::Short), the one
+/// definition the CLI, the FMU and the kernel's own errors share.
 pub fn short(v: f64) -> String {
-    let plain = format!("{v}");
-    if plain.len() <= 24 {
-        plain
-    } else {
-        format!("{v:e}")
-    }
+    stopgo_kernel::error::Short(v).to_string()
 }
 
 /// Longest echo of user input in a message, characters.
-pub const MAX_ECHO: usize = 200;
+pub const MAX_ECHO: usize = stopgo_kernel::error::ECHO_LIMIT;
 
-/// `text`, cut to [`MAX_ECHO`] characters with a note of how much was cut.
+/// `text`, cut to [`MAX_ECHO`] characters with a note of how much was cut
+/// (the kernel's [`Echo`](stopgo_kernel::error::Echo)).
 pub fn echo(text: &str) -> String {
-    match text.char_indices().nth(MAX_ECHO) {
-        None => text.to_string(),
-        Some((end, _)) => format!(
-            "{}... ({} characters in all)",
-            &text[..end],
-            text.chars().count()
-        ),
-    }
+    stopgo_kernel::error::Echo(text).to_string()
 }
 
 /// The value of one scenario field as its own type: what one arm sees.
@@ -1402,7 +1391,7 @@ mod tests {
     fn echoes_are_capped_and_floats_short() {
         assert_eq!(short(1e308), "1e308");
         assert_eq!(short(0.25), "0.25");
-        assert_eq!(short(1e-7), "0.0000001");
+        assert_eq!(short(1e-7), "1e-7");
         let e = format!(
             "{:#}",
             Scenario::from_toml("vehicles = [5, 1e308]", "t").unwrap_err()

@@ -15,6 +15,29 @@ use core::fmt;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Short(pub f64);
 
+/// Longest echo of user input in a message, in characters.
+pub const ECHO_LIMIT: usize = 200;
+
+/// User input for a message: cut after [`ECHO_LIMIT`] characters, with a
+/// note of its full length (a 100 MB source line is never echoed whole).
+/// The host and the FMU echo input through this one adapter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Echo<'a>(pub &'a str);
+
+impl fmt::Display for Echo<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.0.char_indices().nth(ECHO_LIMIT) {
+            None => f.write_str(self.0),
+            Some((at, _)) => write!(
+                f,
+                "{}... ({} characters in all)",
+                &self.0[..at],
+                self.0.chars().count()
+            ),
+        }
+    }
+}
+
 /// Counts the bytes a formatting would write, without storing them.
 struct Count(usize);
 

@@ -241,7 +241,7 @@ def test_messages_are_short(slave):
     s.fmu.enterInitializationMode()
     text = expect_error(s, s.fmu.exitInitializationMode, "positions = '1, x1, x")
     assert len(text) < 400, len(text)
-    assert "(1000000 bytes in all)" in text
+    assert "(1000000 characters in all)" in text
     s.fmu.reset()
     s.set(time_gap=5e-324)
     s.fmu.enterInitializationMode()
