@@ -164,7 +164,7 @@ def test_work_is_bounded_and_time_always_advances(slave):
     s.fmu.reset()
     s.fmu.setupExperiment(startTime=1e20)
     s.fmu.enterInitializationMode()
-    expect_error(s, s.fmu.exitInitializationMode, "startTime = 100000000000000000000 is too large")
+    expect_error(s, s.fmu.exitInitializationMode, "startTime = 1e20 is too large")
     s.fmu.reset()
     s.set(time_gap=1e-9)
     s.fmu.enterInitializationMode()
