@@ -1129,7 +1129,7 @@ fn ks_statistic(draws: &mut [f64], cdf: impl Fn(f64) -> f64) -> f64 {
         let c = cdf(x);
         d = d.max((i + 1) as f64 / n - c).max(c - i as f64 / n);
     }
-    n.sqrt() * d
+    libm::sqrt(n) * d
 }
 
 /// `tail()` against the conditional law of a standard normal beyond R,
