@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{ok, scenario, stopgo};
+use common::{ok, refused, scenario};
 use stopgo_host::output::{TrajectoryCsvWriter, trajectories_csv};
 use stopgo_host::plan::Plan;
 use stopgo_host::scenario::Scenario;
@@ -25,7 +25,7 @@ fn run_over_the_limit_exits_2_naming_the_estimate_and_the_limit() {
     let dir = tempfile::tempdir().unwrap();
     let file = scenario(dir.path(), "big", BIG);
     let out = dir.path().join("out");
-    let result = stopgo(
+    let stderr = refused(
         dir.path(),
         &[
             "run",
@@ -33,9 +33,8 @@ fn run_over_the_limit_exits_2_naming_the_estimate_and_the_limit() {
             "--out",
             out.to_str().unwrap(),
         ],
+        &[],
     );
-    let stderr = String::from_utf8_lossy(&result.stderr);
-    assert_eq!(result.status.code(), Some(2), "{stderr}");
     let estimate = run_output_estimate(&plan(BIG), 3);
     assert!(estimate > MAX_RUN_OUTPUT_BYTES, "test premise: {estimate}");
     let mb = format!("about {} MB", (estimate as f64 / 1e6).round());
@@ -54,12 +53,10 @@ fn run_over_the_limit_exits_2_naming_the_estimate_and_the_limit() {
 fn exp6_as_a_single_run_is_refused_without_force() {
     // The case that used to write 647 MB without a word.
     let dir = tempfile::tempdir().unwrap();
-    let result = stopgo(dir.path(), &["run", "exp6", "--out", "o"]);
-    let stderr = String::from_utf8_lossy(&result.stderr);
-    assert_eq!(result.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("25 arm(s) x 200 vehicles x 2401 states"),
-        "{stderr}"
+    refused(
+        dir.path(),
+        &["run", "exp6", "--out", "o"],
+        &["25 arm(s) x 200 vehicles x 2401 states"],
     );
 }
 

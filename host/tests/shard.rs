@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{STOPGO, assert_same_results, ok, scenario, stopgo};
+use common::{STOPGO, assert_same_results, ok, refused, scenario, stopgo};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -70,17 +70,6 @@ fn s(p: &Path) -> &str {
 
 fn stderr_of(out: &std::process::Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-/// Asserts exit code 2 with every `needle` in the message.
-fn refused(dir: &Path, args: &[&str], needles: &[&str]) -> String {
-    let out = stopgo(dir, args);
-    let err = stderr_of(&out);
-    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-    for n in needles {
-        assert!(err.contains(n), "{args:?}: `{n}` not in: {err}");
-    }
-    err
 }
 
 fn metadata(dir: &Path) -> serde_json::Value {

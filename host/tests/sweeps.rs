@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{csv, ok, scenario, stopgo};
+use common::{csv, ok, refused, scenario};
 use std::path::Path;
 
 /// A small open road with two kinds, swept over sigma and placement.
@@ -214,15 +214,16 @@ fn bad_sweeps_exit_2_naming_the_field_or_the_arm() {
             (true, true) => "",
         };
         let file = scenario(dir.path(), &format!("bad{i}"), &format!("{prefix}{text}\n"));
-        let out = stopgo(dir.path(), &["mc", file.to_str().unwrap(), "--out", "o"]);
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{text}: {stderr}");
-        assert!(stderr.contains(needle), "{text}: {stderr}");
+        refused(
+            dir.path(),
+            &["mc", file.to_str().unwrap(), "--out", "o"],
+            &[needle],
+        );
     }
     assert!(!dir.path().join("o").join("runs.csv").exists());
     // --set lists are checked the same way.
     let file = scenario(dir.path(), "good", "horizon = 30\nwarmup = 0\n");
-    let out = stopgo(
+    refused(
         dir.path(),
         &[
             "mc",
@@ -232,12 +233,7 @@ fn bad_sweeps_exit_2_naming_the_field_or_the_arm() {
             "--out",
             "o",
         ],
-    );
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("in the arm time_gap = -1: time_gap = -1"),
-        "{stderr}"
+        &["in the arm time_gap = -1: time_gap = -1"],
     );
 }
 
@@ -347,12 +343,10 @@ fn guard_modes_and_sigma_tables_sweep_with_waves_reported() {
         "bad-table",
         "horizon = 30\nwarmup = 0\nsigma = [0.25, [[10.0, 0.1], [0.0, 0.2]]]\n",
     );
-    let out = stopgo(dir.path(), &["mc", bad.to_str().unwrap(), "--out", "o"]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("in the arm sigma = 10:0.1;0:0.2: sigma"),
-        "{stderr}"
+    refused(
+        dir.path(),
+        &["mc", bad.to_str().unwrap(), "--out", "o"],
+        &["in the arm sigma = 10:0.1;0:0.2: sigma"],
     );
 }
 
@@ -392,9 +386,10 @@ fn run_names_files_by_the_swept_values_and_big_files_are_refused() {
     text.push_str(&"1, ".repeat(40 << 20));
     text.push_str("1]\n");
     std::fs::write(&big, text).unwrap();
-    let out = stopgo(dir.path(), &["mc", big.to_str().unwrap(), "--out", "o"]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("has more than 1048576 bytes"), "{stderr}");
+    let stderr = refused(
+        dir.path(),
+        &["mc", big.to_str().unwrap(), "--out", "o"],
+        &["has more than 1048576 bytes"],
+    );
     assert!(stderr.len() < 400, "{stderr}");
 }

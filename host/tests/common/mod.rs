@@ -30,6 +30,18 @@ pub fn ok(dir: &Path, args: &[&str]) -> String {
     String::from_utf8(out.stdout).expect("stdout is UTF-8")
 }
 
+/// Runs `stopgo` and asserts exit code 2 (bad input) with every `needle`
+/// in the message, returning stderr.
+pub fn refused(dir: &Path, args: &[&str], needles: &[&str]) -> String {
+    let out = stopgo(dir, args);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: `{n}` not in: {err}");
+    }
+    err
+}
+
 /// Writes a scenario file and returns its path.
 pub fn scenario(dir: &Path, name: &str, toml: &str) -> PathBuf {
     let path = dir.join(format!("{name}.toml"));
