@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{STOPGO, assert_same_results, ok, refused, scenario, stopgo};
+use common::{STOPGO, assert_same_results, ok, refused, scenario};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
