@@ -98,12 +98,7 @@ impl TrajectoryCsvWriter {
     /// merge's streamed `runs.csv` too) and writes `header`; the rows then
     /// go through [`write_text`](Self::write_text).
     pub fn with_header(path: &Path, header: &str) -> Result<Self> {
-        let dir = path.parent().unwrap_or(Path::new("."));
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+        let tmp = temporary_path(path);
         let file = fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
         let mut writer = Self {
             path: path.to_path_buf(),
@@ -327,15 +322,23 @@ pub fn runs_csv_rows(
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same folder,
-/// fsynced, then renamed over `path`.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+/// The temporary name `path` is written under before it is renamed into
+/// place: `.NAME.tmp-PID` in the same folder, the pattern
+/// [`crate::outdir`] cleans up after a killed process.
+fn temporary_path(path: &Path) -> PathBuf {
     let dir = path.parent().unwrap_or(Path::new("."));
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    dir.join(format!(".{name}.tmp-{}", std::process::id()))
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder,
+/// fsynced, then renamed over `path`.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let tmp = temporary_path(path);
     let result = (|| -> std::io::Result<()> {
         let mut f = fs::File::create(&tmp)?;
         f.write_all(bytes)?;
