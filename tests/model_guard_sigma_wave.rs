@@ -2,7 +2,7 @@
 //! and the wave-speed estimator (docs/model.md §2.1, §2.2 and §7.1), through
 //! the kernel's public API with fixed seeds.
 
-use stopgo_kernel::{Config, GuardMode, Placement, Road, Sigma, Sim, VehicleKind};
+use stopgo_kernel::{Config, GuardMode, Placement, Road, Sim, VehicleKind};
 
 type S = Sim<256>;
 
@@ -69,52 +69,6 @@ fn pcv_and_fcv_at_one_percent_on_the_paper_ring() {
             assert!(exact.metrics().guard_activations() > 0);
             assert!(exact.metrics().min_spacing() >= 5.0 - stopgo_kernel::OVERLAP_TOLERANCE);
         }
-    }
-}
-
-/// The sanity law `sigma * sqrt(2 n)` for a constant *table*: a flat
-/// two-point table takes the per-step interpolation path. The derivation of
-/// the tolerance is that of `speed_std_grows_as_sigma_sqrt_2n` in
-/// tests/statistics.rs: in the linear regime each follower's speed is a
-/// Gaussian MA(1) process with lag-1 autocorrelation -1/2, so over T states
-/// the sample std has standard error `s * sqrt(3 / T) / 2`; 5 of those per
-/// follower (a false alarm over 60 followers has probability below 1e-4).
-#[test]
-fn speed_std_grows_as_sigma_sqrt_2n_for_a_constant_table() {
-    const N: usize = 60;
-    let sigma = 0.25;
-    let mut config = Config::open_road(N);
-    // Equilibrium 12.5 m/s: follower 60's std of 2.7 m/s keeps 4.6 standard
-    // deviations from both 0 and u0, so clamping is negligible.
-    config.road = Road::Open {
-        initial_spacing: 26.25,
-    };
-    config.params.sigma = Sigma::table(&[(0.0, sigma), (25.0, sigma)]).unwrap();
-    assert_eq!(config.params.sigma.constant_value(), None);
-    config.warmup_steps = 2 * N as u64; // stationary after n + 1 steps
-    let steps_in_window: u64 = 20_000;
-    let runs = 3;
-    let mut variance_sum = vec![0.0; N];
-    for run in 0..runs {
-        let mut sim = S::new(&config, 77, run).unwrap();
-        sim.run(config.warmup_steps + steps_in_window - 1);
-        assert_eq!(sim.metrics().window_count(), steps_in_window);
-        assert_eq!(sim.metrics().guard_activations(), 0);
-        for (n, sum) in variance_sum.iter_mut().enumerate() {
-            *sum += sim.metrics().speed_std(n).powi(2);
-        }
-    }
-    let total_states = (runs * steps_in_window) as f64;
-    for (slot, sum) in variance_sum.iter().enumerate() {
-        let n = (slot + 1) as f64;
-        let expected = sigma * (2.0 * n).sqrt();
-        let measured = (sum / runs as f64).sqrt();
-        let standard_error = expected * (3.0 / total_states).sqrt() / 2.0;
-        assert!(
-            (measured - expected).abs() < 5.0 * standard_error,
-            "follower {n}: std {measured}, law {expected}, 5 SE = {}",
-            5.0 * standard_error
-        );
     }
 }
 

@@ -2,7 +2,7 @@
 //! tolerances derived from the sample size (each stated where it is used).
 
 use stopgo_kernel::noise::{Stream, standard_normal, stream_rng};
-use stopgo_kernel::{Config, Road, Sim};
+use stopgo_kernel::{Config, Road, Sigma, Sim};
 
 /// The sanity law of docs/model.md §2: behind a constant-speed leader and
 /// away from the speed bounds, follower n's stationary speed std is
@@ -17,19 +17,49 @@ use stopgo_kernel::{Config, Road, Sim};
 /// probability below 1e-4, and the seed is fixed anyway).
 #[test]
 fn speed_std_grows_as_sigma_sqrt_2n() {
-    const N: usize = 100;
     // s0 = 26.25 m puts the equilibrium at 12.5 m/s, 3.5 standard deviations
     // of follower 100 away from both 0 and u0, so clamping is negligible.
-    let mut config = Config::open_road(N);
+    let config = law_config(100);
+    assert_sqrt_2n_law::<100>(&config, 0.25, 2024, 25_000, 4);
+}
+
+/// The same law for a constant *table*: a flat two-point table takes the
+/// per-step interpolation path rather than the fixed noise amplitude.
+/// Follower 60's std of 2.7 m/s keeps 4.6 standard deviations from both 0
+/// and u0; 5 SE per follower gives a false alarm over 60 followers with
+/// probability below 1e-4.
+#[test]
+fn speed_std_grows_as_sigma_sqrt_2n_for_a_constant_table() {
+    let sigma = 0.25;
+    let mut config = law_config(60);
+    config.params.sigma = Sigma::table(&[(0.0, sigma), (25.0, sigma)]).unwrap();
+    assert_eq!(config.params.sigma.constant_value(), None);
+    assert_sqrt_2n_law::<60>(&config, sigma, 77, 20_000, 3);
+}
+
+/// An all-HV open road of `vehicles` followers at equilibrium 12.5 m/s,
+/// with a warm-up long enough to be stationary (after n + 1 steps).
+fn law_config(vehicles: usize) -> Config<'static> {
+    let mut config = Config::open_road(vehicles);
     config.road = Road::Open {
         initial_spacing: 26.25,
     };
-    config.warmup_steps = 2 * N as u64; // stationary after n + 1 steps
-    let steps_in_window: u64 = 25_000;
-    let runs = 4;
+    config.warmup_steps = 2 * vehicles as u64;
+    config
+}
+
+/// Asserts `sigma * sqrt(2 n)` within 5 standard errors for every follower
+/// of `config` (N of them), from `runs` runs of `steps_in_window` states.
+fn assert_sqrt_2n_law<const N: usize>(
+    config: &Config<'_>,
+    sigma: f64,
+    seed: u64,
+    steps_in_window: u64,
+    runs: u64,
+) {
     let mut variance_sum = vec![0.0; N];
     for run in 0..runs {
-        let mut sim = Sim::<N>::new(&config, 2024, run).unwrap();
+        let mut sim = Sim::<N>::new(config, seed, run).unwrap();
         sim.run(config.warmup_steps + steps_in_window - 1);
         assert_eq!(sim.metrics().window_count(), steps_in_window);
         assert_eq!(sim.metrics().guard_activations(), 0);
@@ -37,7 +67,6 @@ fn speed_std_grows_as_sigma_sqrt_2n() {
             *sum += sim.metrics().speed_std(n).powi(2);
         }
     }
-    let sigma = config.params.sigma.constant_value().unwrap();
     let total_states = (runs * steps_in_window) as f64;
     for (slot, sum) in variance_sum.iter().enumerate() {
         let n = (slot + 1) as f64;
