@@ -12,6 +12,23 @@ in_ci() { [ "${CI:-}" = true ]; }
 # apt waits up to 10 minutes for another process's package lock instead of failing.
 apt_get() { DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=600 "$@"; }
 
+# Incremental compilation caches are a large share of a debug build's disk use
+# and buy nothing in a suite that builds each crate once.
+export CARGO_INCREMENTAL=0
+target=${CARGO_TARGET_DIR:-$root/target}
+# Disk: the suite's build directories (debug, release, fuzz, cross targets, the
+# Wine prefix) take about disk_need_gib at their peak, temporary files included.
+# Refuse to start with less, saying so, rather than fail an hour in with
+# "No space left on device".
+disk_need_gib=4
+free_gib() { df -Pk "$1" | awk 'NR==2 { printf "%d", $4 / 1048576 }'; }
+mkdir -p "$target"
+step "disk: $(free_gib "$target") GiB free for $target, $(free_gib "${TMPDIR:-/tmp}") GiB for ${TMPDIR:-/tmp}"
+if [ "$(free_gib "$target")" -lt "$disk_need_gib" ]; then
+  echo "only $(free_gib "$target") GiB free under $target; the suite needs about $disk_need_gib GiB" >&2
+  exit 1
+fi
+
 step "system packages"
 need_pkgs=()
 # bindgen (fmi-sys) needs libclang; the plots need a font.
@@ -86,6 +103,9 @@ else
     cargo install cargo-fuzz --locked -q
   fi
   bash scripts/fuzz.sh "$FUZZ_SECONDS"
+  # In CI, where nothing is built twice, the sanitizer build (about 0.8 GiB)
+  # is freed for the stages that follow; elsewhere it is kept for quick re-runs.
+  if in_ci; then rm -rf fuzz/target; fi
 fi
 
 step "FMU build and fmpy tests"
