@@ -17,9 +17,9 @@ apt_get() { DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=600 "$
 export CARGO_INCREMENTAL=0
 target=${CARGO_TARGET_DIR:-$root/target}
 # Disk: the suite's build directories (debug, release, fuzz, cross targets, the
-# Wine prefix) take about disk_need_gib at their peak, temporary files included.
-# Refuse to start with less, saying so, rather than fail an hour in with
-# "No space left on device".
+# Wine prefix, the venv) peaked at 4.0 GiB in a fresh clone with CI=true
+# (measured 2026-12-16; it was 6.6 GiB with full debug info). Refuse to start
+# with less, saying so, rather than fail half an hour in with "No space left".
 disk_need_gib=4
 free_gib() { df -Pk "$1" | awk 'NR==2 { printf "%d", $4 / 1048576 }'; }
 mkdir -p "$target"
