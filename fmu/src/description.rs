@@ -8,6 +8,7 @@
 //! `stopgo-fmu-description` binary; `fmi2Instantiate` checks the GUID it is
 //! given against [`guid`].
 
+use crate::fmi3::{Type3, Variable3, variables3};
 use crate::logging::Category;
 use crate::variables::{Causality, Initial, Value, ValueType, Variable, variables};
 use std::fmt::Write;
@@ -104,29 +105,21 @@ fn type_element(var: &Variable) -> String {
     format!("<{name}{attrs}/>")
 }
 
-fn render(guid: &str) -> String {
-    let tau = Params::default().time_gap;
-    let mut x = String::with_capacity(1 << 20);
-    x.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
-    let _ = writeln!(
-        x,
-        "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"stopgo\" guid=\"{guid}\"\n  \
-         description=\"Newell's car-following model with white-noise perception error \
+/// The attributes of `fmiModelDescription` after the version and the GUID
+/// (or instantiation token), the same in both FMI versions.
+fn header_attributes() -> String {
+    format!(
+        "description=\"Newell's car-following model with white-noise perception error \
          (Martinez, ITSC 2023): a platoon behind a leader or a ring, seven vehicle kinds\"\n  \
-         version=\"{}\" generationTool=\"stopgo-fmu {}\" license=\"MIT OR Apache-2.0\"\n  \
-         variableNamingConvention=\"structured\" numberOfEventIndicators=\"0\">",
-        env!("CARGO_PKG_VERSION"),
-        env!("CARGO_PKG_VERSION"),
-    );
-    let _ = writeln!(
-        x,
-        "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" needsExecutionTool=\"false\" \
-         canHandleVariableCommunicationStepSize=\"true\" canInterpolateInputs=\"false\" \
-         maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" \
-         canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"true\" \
-         canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" \
-         providesDirectionalDerivative=\"false\"/>"
-    );
+         version=\"{v}\" generationTool=\"stopgo-fmu {v}\" license=\"MIT OR Apache-2.0\"",
+        v = env!("CARGO_PKG_VERSION"),
+    )
+}
+
+/// `UnitDefinitions`, `LogCategories` and `DefaultExperiment`: the same
+/// elements in both FMI versions' descriptions.
+fn units_categories_experiment(x: &mut String) {
+    let tau = Params::default().time_gap;
     x.push_str(
         "  <UnitDefinitions>\n    <Unit name=\"m\"><BaseUnit m=\"1\"/></Unit>\n    \
          <Unit name=\"m/s\"><BaseUnit m=\"1\" s=\"-1\"/></Unit>\n    \
@@ -146,6 +139,27 @@ fn render(guid: &str) -> String {
         x,
         "  <DefaultExperiment startTime=\"0\" stopTime=\"{DEFAULT_STOP_TIME}\" stepSize=\"{tau}\"/>"
     );
+}
+
+fn render(guid: &str) -> String {
+    let mut x = String::with_capacity(1 << 20);
+    x.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    let _ = writeln!(
+        x,
+        "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"stopgo\" guid=\"{guid}\"\n  \
+         {}\n  variableNamingConvention=\"structured\" numberOfEventIndicators=\"0\">",
+        header_attributes()
+    );
+    let _ = writeln!(
+        x,
+        "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" needsExecutionTool=\"false\" \
+         canHandleVariableCommunicationStepSize=\"true\" canInterpolateInputs=\"false\" \
+         maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" \
+         canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"true\" \
+         canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" \
+         providesDirectionalDerivative=\"false\"/>"
+    );
+    units_categories_experiment(&mut x);
     x.push_str("  <ModelVariables>\n");
     let mut outputs = Vec::new();
     let mut initial_unknowns = Vec::new();
@@ -188,6 +202,118 @@ fn render(guid: &str) -> String {
         let _ = writeln!(x, "      <Unknown index=\"{i}\"/>");
     }
     x.push_str("    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n");
+    x
+}
+
+static DESCRIPTION3: LazyLock<(String, String)> = LazyLock::new(|| {
+    let template = render3(GUID_PLACEHOLDER);
+    let token = guid_of(&template);
+    (template.replace(GUID_PLACEHOLDER, &token), token)
+});
+
+/// The complete FMI 3.0 `modelDescription.xml` of `stopgo-fmi3.fmu`: the
+/// same table as [`model_description_xml`], with the per-vehicle quantities
+/// as arrays (see [`crate::fmi3`]).
+pub fn model_description_xml_fmi3() -> &'static str {
+    &DESCRIPTION3.0
+}
+
+/// The FMI 3 description's `instantiationToken` (a hash of the rest of it,
+/// as [`guid`] is of the FMI 2 one).
+pub fn instantiation_token() -> &'static str {
+    &DESCRIPTION3.1
+}
+
+fn variable3_element(var: &Variable3) -> String {
+    let ty = var.value_type.name();
+    let mut attrs = format!(
+        "name=\"{}\" valueReference=\"{}\" description=\"{}\" causality=\"{}\"",
+        escape(&var.name),
+        var.value_reference,
+        escape(&var.description()),
+        var.causality(),
+    );
+    let Some(table) = var.variable else {
+        return format!("<{ty} {attrs} variability=\"continuous\" unit=\"s\"/>");
+    };
+    let _ = write!(attrs, " variability=\"{}\"", table.variability.name());
+    if let Some(init) = table.initial {
+        let _ = write!(attrs, " initial=\"{}\"", init.name());
+    }
+    if let Some(codes) = &table.codes {
+        let _ = write!(attrs, " min=\"{}\" max=\"{}\"", codes.min(), codes.max());
+    }
+    if var.value_type == Type3::UInt64 {
+        let _ = write!(attrs, " min=\"1\" max=\"{}\"", crate::variables::CAPACITY);
+    }
+    if let Some(unit) = table.unit {
+        let _ = write!(attrs, " unit=\"{}\"", escape(unit));
+    }
+    let mut children = String::new();
+    match (&table.start, var.array) {
+        (Some(Value::String(s)), _) => {
+            let _ = write!(children, "<Start value=\"{}\"/>", escape(s));
+        }
+        (Some(start), None) => {
+            let _ = write!(attrs, " start=\"{}\"", escape(&format_value(start)));
+        }
+        (_, _) => {}
+    }
+    if var.array.is_some() {
+        let _ = write!(
+            children,
+            "<Dimension valueReference=\"{}\"/>",
+            crate::variables::Param::Vehicles.index()
+        );
+    }
+    if children.is_empty() {
+        format!("<{ty} {attrs}/>")
+    } else {
+        format!("<{ty} {attrs}>{children}</{ty}>")
+    }
+}
+
+fn render3(token: &str) -> String {
+    let mut x = String::with_capacity(1 << 16);
+    x.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    let _ = writeln!(
+        x,
+        "<fmiModelDescription fmiVersion=\"3.0\" modelName=\"stopgo\" \
+         instantiationToken=\"{token}\"\n  {}\n  variableNamingConvention=\"structured\">",
+        header_attributes()
+    );
+    let _ = writeln!(
+        x,
+        "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" needsExecutionTool=\"false\" \
+         canBeInstantiatedOnlyOncePerProcess=\"false\" canGetAndSetFMUState=\"true\" \
+         canSerializeFMUState=\"true\" providesDirectionalDerivatives=\"false\" \
+         providesAdjointDerivatives=\"false\" canHandleVariableCommunicationStepSize=\"true\" \
+         maxOutputDerivativeOrder=\"0\" providesIntermediateUpdate=\"false\" \
+         mightReturnEarlyFromDoStep=\"false\" canReturnEarlyAfterIntermediateUpdate=\"false\" \
+         hasEventMode=\"false\"/>"
+    );
+    units_categories_experiment(&mut x);
+    x.push_str("  <ModelVariables>\n");
+    let mut outputs = Vec::new();
+    let mut initial_unknowns = Vec::new();
+    for var in variables3() {
+        let _ = writeln!(x, "    {}", variable3_element(var));
+        let Some(table) = var.variable else { continue };
+        if table.causality == Causality::Output {
+            outputs.push(var.value_reference);
+        }
+        if table.initial == Some(Initial::Calculated) {
+            initial_unknowns.push(var.value_reference);
+        }
+    }
+    x.push_str("  </ModelVariables>\n  <ModelStructure>\n");
+    for vr in &outputs {
+        let _ = writeln!(x, "    <Output valueReference=\"{vr}\"/>");
+    }
+    for vr in &initial_unknowns {
+        let _ = writeln!(x, "    <InitialUnknown valueReference=\"{vr}\"/>");
+    }
+    x.push_str("  </ModelStructure>\n</fmiModelDescription>\n");
     x
 }
 

@@ -139,6 +139,16 @@ pub enum FmuError {
         /// The name given.
         name: String,
     },
+    /// An FMI 3 get or set call whose `nValues` is not the number of values
+    /// its value references have.
+    ValueCount {
+        /// The FMI function.
+        function: &'static str,
+        /// `nValues` as given.
+        given: usize,
+        /// The number of values the value references have now.
+        needed: usize,
+    },
     /// The function is not supported by this FMU.
     Unsupported {
         /// The FMI function.
@@ -259,6 +269,15 @@ impl fmt::Display for FmuError {
                     .map(|c| c.name())
                     .collect::<Vec<_>>()
                     .join(", ")
+            ),
+            Self::ValueCount {
+                function,
+                given,
+                needed,
+            } => write!(
+                f,
+                "{function}: nValues = {given} is invalid: the value references have {needed} \
+                 values (an array has as many as the structural parameter vehicles)"
             ),
             Self::Unsupported { function, reason } => {
                 write!(f, "{function} is not supported: {reason}")

@@ -37,29 +37,62 @@ const DISCARD: fmi2Status = fmi2Status_fmi2Discard;
 const ERROR: fmi2Status = fmi2Status_fmi2Error;
 const FATAL: fmi2Status = fmi2Status_fmi2Fatal;
 
-/// What an `fmi2Component` points to.
-struct Component {
-    instance: Instance,
-    log: LogSettings,
-    logger: fmi2CallbackLogger,
-    environment: fmi2ComponentEnvironment,
-    name: CString,
+/// The importer's logger: FMI 2's takes the instance name and a format,
+/// FMI 3's a plain message.
+#[derive(Clone, Copy)]
+pub(crate) enum Logger {
+    /// `fmi2CallbackLogger` and its `componentEnvironment`.
+    Fmi2(fmi2CallbackLogger, fmi2ComponentEnvironment),
+    /// `fmi3LogMessageCallback` and its `instanceEnvironment`.
+    Fmi3(
+        fmi_sys::fmi3::fmi3LogMessageCallback,
+        fmi_sys::fmi3::fmi3InstanceEnvironment,
+    ),
+}
+
+/// What an `fmi2Component` (or an `fmi3Instance`) points to: both FMI
+/// versions' functions run on the same component and the same [`Instance`].
+pub(crate) struct Component {
+    pub(crate) instance: Instance,
+    pub(crate) log: LogSettings,
+    pub(crate) logger: Logger,
+    pub(crate) name: CString,
     /// Backing store of the strings fmi2GetString returned last: the standard
     /// keeps them valid until the next call.
-    strings: Vec<CString>,
+    pub(crate) strings: Vec<CString>,
     /// FMU states this instance made and has not freed; a state pointer not
     /// in here is refused instead of dereferenced.
-    states: Vec<*mut Instance>,
+    pub(crate) states: Vec<*mut Instance>,
+    /// FMI 3's configuration mode (a sub-state of instantiated in which
+    /// structural parameters are set; FMI 2 has none).
+    pub(crate) configuring: bool,
 }
 
 impl Component {
+    /// A new instance's component, boxed as the FFI hands it out.
+    pub(crate) fn boxed(name: CString, logger: Logger, logging_on: bool) -> Box<Self> {
+        Box::new(Self {
+            instance: Instance::new(),
+            log: LogSettings::new(logging_on),
+            logger,
+            name,
+            strings: Vec::new(),
+            states: Vec::new(),
+            configuring: false,
+        })
+    }
+
     /// Logs `message` if `category` is enabled; the text is only formatted
     /// then, so a disabled category costs no allocation on the hot path.
-    fn log(&self, status: fmi2Status, category: Category, message: std::fmt::Arguments<'_>) {
+    pub(crate) fn log(
+        &self,
+        status: fmi2Status,
+        category: Category,
+        message: std::fmt::Arguments<'_>,
+    ) {
         if self.log.enabled(category) {
             log_to(
                 self.logger,
-                self.environment,
                 &self.name,
                 status,
                 category,
@@ -93,15 +126,30 @@ impl Component {
 }
 
 /// Sends one message to the importer's logger, if it gave one.
-fn log_to(
-    logger: fmi2CallbackLogger,
-    environment: fmi2ComponentEnvironment,
+pub(crate) fn log_to(
+    logger: Logger,
     instance_name: &CStr,
     status: fmi2Status,
     category: Category,
     message: &str,
 ) {
-    let Some(logger) = logger else { return };
+    if let Logger::Fmi3(logger, environment) = logger {
+        let Some(logger) = logger else { return };
+        // FMI 3 messages are plain text: no format, no escapes.
+        let (Ok(text), Ok(category)) = (
+            CString::new(message.replace('\0', "?")),
+            CString::new(category.name()),
+        ) else {
+            return;
+        };
+        // SAFETY: `logger` is the importer's fmi3LogMessageCallback; both
+        // strings are NUL-terminated and outlive the call.
+        unsafe { logger(environment, status, category.as_ptr(), text.as_ptr()) };
+        return;
+    }
+    let Logger::Fmi2(Some(logger), environment) = logger else {
+        return;
+    };
     // The message is passed as the format string itself, with no variadic
     // arguments: loggers that do not format (ctypes callbacks cannot read C
     // varargs) then still show the text. '%' is doubled so that loggers that
@@ -134,7 +182,7 @@ fn log_to(
 /// # Safety
 /// `c` is NULL or a component from [`fmi2Instantiate`] not yet freed, and
 /// no other call on it runs concurrently.
-unsafe fn call(
+pub(crate) unsafe fn call(
     c: fmi2Component,
     function: &'static str,
     allowed: u8,
@@ -181,7 +229,7 @@ unsafe fn call(
 /// # Safety
 /// If `n > 0` and `ptr` is not NULL, `ptr` points to `n` initialized `T`
 /// that stay valid and unmodified for `'a`.
-unsafe fn slice<'a, T>(
+pub(crate) unsafe fn slice<'a, T>(
     ptr: *const T,
     n: usize,
     argument: &'static str,
@@ -201,7 +249,7 @@ unsafe fn slice<'a, T>(
 /// # Safety
 /// If `n > 0` and `ptr` is not NULL, `ptr` points to `n` writable `T` not
 /// aliased by anything else for `'a`.
-unsafe fn slice_mut<'a, T>(
+pub(crate) unsafe fn slice_mut<'a, T>(
     ptr: *mut T,
     n: usize,
     argument: &'static str,
@@ -220,7 +268,10 @@ unsafe fn slice_mut<'a, T>(
 ///
 /// # Safety
 /// `ptr` is NULL or points to a writable `T` not aliased for `'a`.
-unsafe fn out<'a, T>(ptr: *mut T, argument: &'static str) -> Result<&'a mut T, FmuError> {
+pub(crate) unsafe fn out<'a, T>(
+    ptr: *mut T,
+    argument: &'static str,
+) -> Result<&'a mut T, FmuError> {
     // SAFETY: by the contract a non-NULL `ptr` is valid and unaliased.
     unsafe { ptr.as_mut() }.ok_or(FmuError::NullArgument { argument })
 }
@@ -229,7 +280,10 @@ unsafe fn out<'a, T>(ptr: *mut T, argument: &'static str) -> Result<&'a mut T, F
 ///
 /// # Safety
 /// `ptr` is NULL or points to a NUL-terminated string valid for `'a`.
-unsafe fn text<'a>(ptr: *const c_char, argument: &'static str) -> Result<&'a str, FmuError> {
+pub(crate) unsafe fn text<'a>(
+    ptr: *const c_char,
+    argument: &'static str,
+) -> Result<&'a str, FmuError> {
     if ptr.is_null() {
         return Err(FmuError::NullArgument { argument });
     }
@@ -261,23 +315,41 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     nCategories: usize,
     categories: *const fmi2String,
 ) -> fmi2Status {
-    // SAFETY: FMI 2.0 contract (module docs) for `c`.
+    // SAFETY: FMI 2.0 contract (module docs).
     unsafe {
-        call(
+        set_debug_logging(
             c,
             "fmi2SetDebugLogging",
-            allowed::SET_DEBUG_LOGGING,
-            |comp| {
-                // SAFETY: the standard requires `categories` to hold `nCategories` strings.
-                let pointers = slice(categories, nCategories, "categories")?;
-                let names = pointers
-                    .iter()
-                    // SAFETY: each element is a NUL-terminated category name.
-                    .map(|&p| text(p, "categories"))
-                    .collect::<Result<Vec<_>, _>>()?;
-                comp.log.set(loggingOn != 0, &names)
-            },
+            loggingOn != 0,
+            nCategories,
+            categories,
         )
+    }
+}
+
+/// fmi2SetDebugLogging and fmi3SetDebugLogging.
+///
+/// # Safety
+/// `c` as for [`call`]; `categories` holds `n` NUL-terminated strings.
+pub(crate) unsafe fn set_debug_logging(
+    c: fmi2Component,
+    function: &'static str,
+    on: bool,
+    n: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    // SAFETY: forwarded contract for `c`.
+    unsafe {
+        call(c, function, allowed::SET_DEBUG_LOGGING, |comp| {
+            // SAFETY: the standard requires `categories` to hold `n` strings.
+            let pointers = slice(categories, n, "categories")?;
+            let names = pointers
+                .iter()
+                // SAFETY: each element is a NUL-terminated category name.
+                .map(|&p| text(p, "categories"))
+                .collect::<Result<Vec<_>, _>>()?;
+            comp.log.set(on, &names)
+        })
     }
 }
 
@@ -303,16 +375,10 @@ pub unsafe extern "C" fn fmi2Instantiate(
             // SAFETY: a non-NULL instanceName is a NUL-terminated string.
             .then(|| unsafe { CStr::from_ptr(instanceName) }.to_owned());
         let log_name = name.clone().unwrap_or_else(|| c"?".to_owned());
+        let logger = Logger::Fmi2(logger, environment);
         let refuse = |why: String| {
             let message = format!("fmi2Instantiate: {why}");
-            log_to(
-                logger,
-                environment,
-                &log_name,
-                ERROR,
-                Category::StatusError,
-                &message,
-            );
+            log_to(logger, &log_name, ERROR, Category::StatusError, &message);
             null_mut()
         };
         let Some(name) = name else {
@@ -335,15 +401,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
                 description::guid()
             ));
         }
-        let component = Box::new(Component {
-            instance: Instance::new(),
-            log: LogSettings::new(loggingOn != 0),
-            logger,
-            environment,
-            name,
-            strings: Vec::new(),
-            states: Vec::new(),
-        });
+        let component = Component::boxed(name, logger, loggingOn != 0);
         component.log(OK, Category::Calls, format_args!("fmi2Instantiate: ok"));
         Box::into_raw(component).cast()
     });
@@ -352,14 +410,23 @@ pub unsafe extern "C" fn fmi2Instantiate(
 
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
+    // SAFETY: FMI 2.0 contract (module docs) for `c`.
+    unsafe { free_instance(c, "fmi2FreeInstance") }
+}
+
+/// Frees a component and every FMU state it still owns.
+///
+/// # Safety
+/// `c` is NULL or a component not yet freed; it is not used afterwards.
+pub(crate) unsafe fn free_instance(c: fmi2Component, function: &'static str) {
     if c.is_null() {
         return;
     }
     let _ = catch_unwind(|| {
-        // SAFETY: `c` came from fmi2Instantiate and is freed exactly once
-        // here; the standard forbids any use of it afterwards.
+        // SAFETY: `c` came from an instantiate function and is freed exactly
+        // once here; the standard forbids any use of it afterwards.
         let component = unsafe { Box::from_raw(c.cast::<Component>()) };
-        component.log(OK, Category::Calls, format_args!("fmi2FreeInstance: ok"));
+        component.log(OK, Category::Calls, format_args!("{function}: ok"));
         for &state in &component.states {
             // SAFETY: every pointer in `states` came from Box::into_raw and
             // was not freed (fmi2FreeFMUstate removes what it frees).
@@ -660,10 +727,89 @@ pub unsafe extern "C" fn fmi2GetFMUstate(
     c: fmi2Component,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    // SAFETY: FMI 2.0 contract (module docs) for `c`.
+    // SAFETY: FMI 2.0 contract (module docs).
+    unsafe { get_fmu_state(c, "fmi2GetFMUstate", FMUstate) }
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
+    // SAFETY: FMI 2.0 contract (module docs).
+    unsafe { set_fmu_state(c, "fmi2SetFMUstate", FMUstate) }
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2FreeFMUstate(
+    c: fmi2Component,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
+    // SAFETY: FMI 2.0 contract (module docs).
+    unsafe { free_fmu_state(c, "fmi2FreeFMUstate", FMUstate) }
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+    c: fmi2Component,
+    FMUstate: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
+    // SAFETY: FMI 2.0 contract (module docs).
+    unsafe { serialized_fmu_state_size(c, "fmi2SerializedFMUstateSize", FMUstate, size) }
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SerializeFMUstate(
+    c: fmi2Component,
+    FMUstate: fmi2FMUstate,
+    serializedState: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
+    // SAFETY: FMI 2.0 contract (module docs).
     unsafe {
-        call(c, "fmi2GetFMUstate", allowed::FMU_STATE, |comp| {
-            // SAFETY: the standard requires FMUstate to point to a writable fmi2FMUstate.
+        serialize_fmu_state(
+            c,
+            "fmi2SerializeFMUstate",
+            FMUstate,
+            serializedState.cast(),
+            size,
+        )
+    }
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: fmi2Component,
+    serializedState: *const fmi2Byte,
+    size: usize,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
+    // SAFETY: FMI 2.0 contract (module docs).
+    unsafe {
+        deserialize_fmu_state(
+            c,
+            "fmi2DeSerializeFMUstate",
+            serializedState.cast(),
+            size,
+            FMUstate,
+        )
+    }
+}
+
+// ---- FMU states, for both FMI versions (an fmi3FMUState is an fmi2FMUstate:
+// both are `void *`) ---------------------------------------------------------
+
+/// fmi2GetFMUstate and fmi3GetFMUState.
+///
+/// # Safety
+/// `c` as for [`call`]; `FMUstate` points to a writable state pointer.
+pub(crate) unsafe fn get_fmu_state(
+    c: fmi2Component,
+    function: &'static str,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
+    // SAFETY: forwarded contract for `c`.
+    unsafe {
+        call(c, function, allowed::FMU_STATE, |comp| {
+            // SAFETY: the standard requires FMUstate to point to a writable state pointer.
             let slot = out(FMUstate, "FMUstate")?;
             let snapshot = comp.instance.clone();
             comp.store_state(slot, snapshot);
@@ -672,11 +818,18 @@ pub unsafe extern "C" fn fmi2GetFMUstate(
     }
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
-    // SAFETY: FMI 2.0 contract (module docs) for `c`.
+/// fmi2SetFMUstate and fmi3SetFMUState.
+///
+/// # Safety
+/// `c` as for [`call`].
+pub(crate) unsafe fn set_fmu_state(
+    c: fmi2Component,
+    function: &'static str,
+    FMUstate: fmi2FMUstate,
+) -> fmi2Status {
+    // SAFETY: forwarded contract for `c`.
     unsafe {
-        call(c, "fmi2SetFMUstate", allowed::FMU_STATE, |comp| {
+        call(c, function, allowed::FMU_STATE, |comp| {
             let state = comp.own_state(FMUstate)?;
             // SAFETY: own_state checked that this is a live state of this instance.
             comp.instance = (*state).clone();
@@ -685,15 +838,19 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstat
     }
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2FreeFMUstate(
+/// fmi2FreeFMUstate and fmi3FreeFMUState.
+///
+/// # Safety
+/// `c` as for [`call`]; `FMUstate` points to a state pointer.
+pub(crate) unsafe fn free_fmu_state(
     c: fmi2Component,
+    function: &'static str,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    // SAFETY: FMI 2.0 contract (module docs) for `c`.
+    // SAFETY: forwarded contract for `c`.
     unsafe {
-        call(c, "fmi2FreeFMUstate", allowed::FMU_STATE, |comp| {
-            // SAFETY: the standard requires FMUstate to point to an fmi2FMUstate.
+        call(c, function, allowed::FMU_STATE, |comp| {
+            // SAFETY: the standard requires FMUstate to point to a state pointer.
             let slot = out(FMUstate, "FMUstate")?;
             if slot.is_null() {
                 return Ok(()); // freeing NULL is allowed and does nothing
@@ -709,40 +866,43 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
     }
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+/// fmi2SerializedFMUstateSize and fmi3SerializedFMUStateSize.
+///
+/// # Safety
+/// `c` as for [`call`]; `size` is writable.
+pub(crate) unsafe fn serialized_fmu_state_size(
     c: fmi2Component,
+    function: &'static str,
     FMUstate: fmi2FMUstate,
     size: *mut usize,
 ) -> fmi2Status {
-    // SAFETY: FMI 2.0 contract (module docs) for `c`.
+    // SAFETY: forwarded contract for `c`.
     unsafe {
-        call(
-            c,
-            "fmi2SerializedFMUstateSize",
-            allowed::FMU_STATE,
-            |comp| {
-                let state = comp.own_state(FMUstate)?;
-                // SAFETY: the standard requires `size` to be writable.
-                let size = out(size, "size")?;
-                // SAFETY: own_state checked that this is a live state of this instance.
-                *size = crate::state::encode(&*state).len();
-                Ok(())
-            },
-        )
+        call(c, function, allowed::FMU_STATE, |comp| {
+            let state = comp.own_state(FMUstate)?;
+            // SAFETY: the standard requires `size` to be writable.
+            let size = out(size, "size")?;
+            // SAFETY: own_state checked that this is a live state of this instance.
+            *size = crate::state::encode(&*state).len();
+            Ok(())
+        })
     }
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SerializeFMUstate(
+/// fmi2SerializeFMUstate and fmi3SerializeFMUState.
+///
+/// # Safety
+/// `c` as for [`call`]; `serialized` holds `size` writable bytes.
+pub(crate) unsafe fn serialize_fmu_state(
     c: fmi2Component,
+    function: &'static str,
     FMUstate: fmi2FMUstate,
-    serializedState: *mut fmi2Byte,
+    serialized: *mut u8,
     size: usize,
 ) -> fmi2Status {
-    // SAFETY: FMI 2.0 contract (module docs) for `c`.
+    // SAFETY: forwarded contract for `c`.
     unsafe {
-        call(c, "fmi2SerializeFMUstate", allowed::FMU_STATE, |comp| {
+        call(c, function, allowed::FMU_STATE, |comp| {
             let state = comp.own_state(FMUstate)?;
             // SAFETY: own_state checked that this is a live state of this instance.
             let bytes = crate::state::encode(&*state);
@@ -752,27 +912,32 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
                     given: size,
                 });
             }
-            // SAFETY: the standard requires `size` writable bytes at serializedState.
-            let buffer = slice_mut(serializedState.cast::<u8>(), size, "serializedState")?;
+            // SAFETY: the standard requires `size` writable bytes at `serialized`.
+            let buffer = slice_mut(serialized, size, "serializedState")?;
             buffer[..bytes.len()].copy_from_slice(&bytes);
             Ok(())
         })
     }
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+/// fmi2DeSerializeFMUstate and fmi3DeserializeFMUState.
+///
+/// # Safety
+/// `c` as for [`call`]; `serialized` holds `size` readable bytes and
+/// `FMUstate` points to a writable state pointer.
+pub(crate) unsafe fn deserialize_fmu_state(
     c: fmi2Component,
-    serializedState: *const fmi2Byte,
+    function: &'static str,
+    serialized: *const u8,
     size: usize,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    // SAFETY: FMI 2.0 contract (module docs) for `c`.
+    // SAFETY: forwarded contract for `c`.
     unsafe {
-        call(c, "fmi2DeSerializeFMUstate", allowed::FMU_STATE, |comp| {
-            // SAFETY: the standard requires `size` readable bytes at serializedState.
-            let bytes = slice(serializedState.cast::<u8>(), size, "serializedState")?;
-            // SAFETY: the standard requires FMUstate to point to a writable fmi2FMUstate.
+        call(c, function, allowed::FMU_STATE, |comp| {
+            // SAFETY: the standard requires `size` readable bytes at `serialized`.
+            let bytes = slice(serialized, size, "serializedState")?;
+            // SAFETY: the standard requires FMUstate to point to a writable state pointer.
             let slot = out(FMUstate, "FMUstate")?;
             let restored = crate::state::decode(bytes)?;
             comp.store_state(slot, restored);
@@ -781,7 +946,7 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     }
 }
 
-fn unsupported(function: &'static str, reason: &'static str) -> Result<(), FmuError> {
+pub(crate) fn unsupported(function: &'static str, reason: &'static str) -> Result<(), FmuError> {
     Err(FmuError::Unsupported { function, reason })
 }
 

@@ -603,6 +603,14 @@ impl Instance {
         }
     }
 
+    /// The road and the number of simulated vehicles: the length of FMI 3's
+    /// per-vehicle arrays (the simulation is built from the parameters in
+    /// initialization mode, as for any output).
+    pub fn dimensions(&mut self) -> Result<(Road, usize), FmuError> {
+        let sim = self.current_sim()?;
+        Ok((sim.road(), sim.vehicles()))
+    }
+
     /// `fmi2GetBoolean` on `guard` (the old Boolean): whether a guard is on.
     fn guard_as_boolean(&self, vr: u32, access: AccessType) -> Option<bool> {
         (access == AccessType::Boolean && vr == Param::Guard.index() as u32)

@@ -1,21 +1,32 @@
 //! Writes the FMU's `modelDescription.xml` and `documentation/index.html`
-//! from the variable table into the folder given as the only argument
-//! (fmu/build.sh calls it while assembling `stopgo.fmu`).
+//! from the variable table into the folder given as the last argument
+//! (fmu/build.sh calls it while assembling each FMU): the FMI 2.0
+//! description of `stopgo.fmu`, or with `--fmi3` the FMI 3.0 one of
+//! `stopgo-fmi3.fmu`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let mut args = std::env::args_os().skip(1);
-    let (Some(dir), None) = (args.next(), args.next()) else {
-        eprintln!("usage: stopgo-fmu-description OUT_DIR");
-        return ExitCode::from(2);
+    let args: Vec<_> = std::env::args_os().skip(1).collect();
+    let (fmi3, dir) = match args.as_slice() {
+        [dir] if dir != "--fmi3" => (false, dir),
+        [flag, dir] if flag == "--fmi3" => (true, dir),
+        _ => {
+            eprintln!("usage: stopgo-fmu-description [--fmi3] OUT_DIR");
+            return ExitCode::from(2);
+        }
     };
     let dir = PathBuf::from(dir);
     let files = [
         (
             dir.join("modelDescription.xml"),
-            stopgo_fmu::model_description_xml().to_owned(),
+            if fmi3 {
+                stopgo_fmu::model_description_xml_fmi3()
+            } else {
+                stopgo_fmu::model_description_xml()
+            }
+            .to_owned(),
         ),
         (
             dir.join("documentation").join("index.html"),
