@@ -3,13 +3,16 @@
 #   bash scripts/cross.sh
 #
 # 1. The FMUs: fmu/build.sh with every cross binary (win64 and linux64 in
-#    stopgo.fmu, aarch64 Linux in stopgo-aarch64.fmu); each binary is of the
-#    right machine, and stopgo.dll imports Windows system DLLs only
+#    stopgo.fmu, aarch64 Linux in stopgo-aarch64.fmu, x86_64-linux,
+#    aarch64-linux and x86_64-windows in stopgo-fmi3.fmu); each binary is of
+#    the right machine, and stopgo.dll imports Windows system DLLs only
 #    (objdump -p).
 # 2. The FMU harness (fmu/harness) runs the ring and the open road through
-#    the FMI 2 calls on linux64, on win64 under Wine and on aarch64 Linux
-#    under qemu-user, each loading its own platform's binary from the
-#    unpacked FMU; every platform must print the linux64 digests, bit for bit.
+#    the FMI 2 calls and through the FMI 3 calls on linux64, on win64 under
+#    Wine and on aarch64 Linux under qemu-user, each loading its own
+#    platform's binary from the unpacked FMUs; every platform must print the
+#    linux64 digests, bit for bit, and the FMI 3 digests must be the FMI 2
+#    ones.
 # 3. The kernel's tests, golden files included (cargo test -p stopgo-kernel,
 #    in release, and the golden tests in debug too), for
 #    aarch64-unknown-linux-gnu and s390x-unknown-linux-gnu (big-endian) under
@@ -120,8 +123,22 @@ if have aarch64-linux-gnu-gcc && has_target aarch64-unknown-linux-gnu; then a64=
 binaries=(binaries/linux64/stopgo.so=x86_64-elf)
 $win && binaries+=(binaries/win64/stopgo.dll=x86_64-pe)
 unpack "$target/fmu/stopgo.fmu" "$work/fmu-x86_64" "${binaries[@]}"
+binaries3=(binaries/x86_64-linux/stopgo.so=x86_64-elf)
+$win && binaries3+=(binaries/x86_64-windows/stopgo.dll=x86_64-pe)
+$a64 && binaries3+=(binaries/aarch64-linux/stopgo.so=aarch64-elf)
+unpack "$target/fmu/stopgo-fmi3.fmu" "$work/fmu3" "${binaries3[@]}"
+# One library serves both FMI versions: the FMI 3 archive's binaries are the
+# FMI 2 ones (so the DLL check below covers both).
+cmp "$work/fmu3/binaries/x86_64-linux/stopgo.so" "$work/fmu-x86_64/binaries/linux64/stopgo.so" ||
+  fail "stopgo-fmi3.fmu's x86_64-linux binary is not stopgo.fmu's linux64 one"
+if $win; then
+  cmp "$work/fmu3/binaries/x86_64-windows/stopgo.dll" "$work/fmu-x86_64/binaries/win64/stopgo.dll" ||
+    fail "stopgo-fmi3.fmu's x86_64-windows binary is not stopgo.fmu's win64 one"
+fi
 if $a64; then
   unpack "$target/fmu/stopgo-aarch64.fmu" "$work/fmu-aarch64" binaries/linux64/stopgo.so=aarch64-elf
+  cmp "$work/fmu3/binaries/aarch64-linux/stopgo.so" "$work/fmu-aarch64/binaries/linux64/stopgo.so" ||
+    fail "stopgo-fmi3.fmu's aarch64-linux binary is not stopgo-aarch64.fmu's"
 else
   cannot "aarch64 Linux FMU: no Rust target or no aarch64-linux-gnu-gcc"
 fi
@@ -150,7 +167,10 @@ import sys
 import fmpy
 from fmpy.validation import validate_fmu
 fmus, want, a64 = sys.argv[1], sys.argv[2], sys.argv[3] == "true"
-checks = [("stopgo.fmu", want)] + ([("stopgo-aarch64.fmu", "['linux64']")] if a64 else [])
+# fmpy names FMI 3's x86_64-linux and x86_64-windows linux64 and win64 (and
+# does not list aarch64-linux, which it loads on aarch64 Linux).
+checks = [("stopgo.fmu", want), ("stopgo-fmi3.fmu", want)]
+checks += [("stopgo-aarch64.fmu", "['linux64']")] if a64 else []
 for name, expected in checks:
     found = str(fmpy.supported_platforms(f"{fmus}/{name}"))
     if found != expected:
@@ -172,10 +192,16 @@ $win && harness_targets+=(--target x86_64-pc-windows-gnu)
 $a64 && harness_targets+=(--target aarch64-unknown-linux-gnu)
 cargo build -q -p stopgo-fmu-harness
 [ ${#harness_targets[@]} -eq 0 ] || cargo build -q -p stopgo-fmu-harness "${harness_targets[@]}"
-"$target/debug/stopgo-fmu-harness" "$work/fmu-x86_64" >"$work/linux64.txt" ||
+# FMI 2 lines, then FMI 3 lines, on each platform.
+{ "$target/debug/stopgo-fmu-harness" "$work/fmu-x86_64" &&
+  "$target/debug/stopgo-fmu-harness" "$work/fmu3"; } >"$work/linux64.txt" ||
   fail "the harness failed on linux64"
 cat "$work/linux64.txt"
-[ "$(grep -c '^fmi2 ' "$work/linux64.txt")" -eq 2 ] || fail "linux64: expected two scenario lines"
+[ "$(grep -c '^fmi2 ' "$work/linux64.txt")" -eq 2 ] || fail "linux64: expected two FMI 2 scenario lines"
+[ "$(grep -c '^fmi3 ' "$work/linux64.txt")" -eq 2 ] || fail "linux64: expected two FMI 3 scenario lines"
+diff -u <(sed -n 's/^fmi2 //p' "$work/linux64.txt") <(sed -n 's/^fmi3 //p' "$work/linux64.txt") ||
+  fail "FMI 3 gives other digests than FMI 2 on linux64 (above)"
+echo "linux64: FMI 3 identical to FMI 2"
 same() { # NAME OUTPUT
   if ! diff -u "$work/linux64.txt" "$2"; then
     fail "$1 gives other digests than linux64 (above)"
@@ -199,7 +225,9 @@ if $win && [ -n "$wine" ] && [ -x "$wine" ]; then
       scripts/wine/bcryptprimitives.c -lbcrypt
   fi
   winpath="Z:$(tr / '\\' <<<"$work/fmu-x86_64")"
-  timeout 600 "$wine" "$target/x86_64-pc-windows-gnu/debug/stopgo-fmu-harness.exe" "$winpath" \
+  winpath3="Z:$(tr / '\\' <<<"$work/fmu3")"
+  { timeout 600 "$wine" "$target/x86_64-pc-windows-gnu/debug/stopgo-fmu-harness.exe" "$winpath" &&
+    timeout 600 "$wine" "$target/x86_64-pc-windows-gnu/debug/stopgo-fmu-harness.exe" "$winpath3"; } \
     >"$work/win64.txt" || fail "the harness failed on win64 under Wine (exit $?)"
   same win64 "$work/win64.txt"
 else
@@ -207,8 +235,10 @@ else
 fi
 
 if $a64 && have qemu-aarch64; then
-  timeout 600 qemu-aarch64 -L /usr/aarch64-linux-gnu \
-    "$target/aarch64-unknown-linux-gnu/debug/stopgo-fmu-harness" "$work/fmu-aarch64" \
+  { timeout 600 qemu-aarch64 -L /usr/aarch64-linux-gnu \
+    "$target/aarch64-unknown-linux-gnu/debug/stopgo-fmu-harness" "$work/fmu-aarch64" &&
+    timeout 600 qemu-aarch64 -L /usr/aarch64-linux-gnu \
+      "$target/aarch64-unknown-linux-gnu/debug/stopgo-fmu-harness" "$work/fmu3"; } \
     >"$work/aarch64.txt" || fail "the harness failed on aarch64 under qemu-user"
   same aarch64 "$work/aarch64.txt"
 else

@@ -369,6 +369,30 @@ mod tests {
                 get(&mut inst, vr, ty, &mut got).unwrap();
                 assert_eq!(got.len(), 7);
                 assert_eq!(value_count(&mut inst, vr, ty).unwrap(), 7);
+                let leader = |inst: &mut Instance, name: &str| {
+                    let var = variables::variables()
+                        .iter()
+                        .find(|v| v.name == name)
+                        .unwrap();
+                    match inst.get(var.value_reference, AccessType::Real).unwrap() {
+                        Value::Real(x) => x,
+                        other => panic!("{other:?}"),
+                    }
+                };
+                // The leader, FMI 2's element 0 of the open road, is a scalar pair here.
+                let (x0, v0) = (
+                    leader(&mut inst, "leader_position"),
+                    leader(&mut inst, "leader_speed_now"),
+                );
+                if first == 1 {
+                    let pos0 = inst.get(vehicle_vr(VehicleQuantity::Position, 0), AccessType::Real);
+                    let speed0 = inst.get(vehicle_vr(VehicleQuantity::Speed, 0), AccessType::Real);
+                    assert_eq!(pos0.unwrap(), Value::Real(x0));
+                    assert_eq!(speed0.unwrap(), Value::Real(v0));
+                    assert!(x0 > 0.0 && v0 > 0.0);
+                } else {
+                    assert!(x0.is_nan() && v0.is_nan());
+                }
                 for (j, v) in got.iter().enumerate() {
                     let scalar = inst.get(vehicle_vr(q, first + j), ty.access()).unwrap();
                     match (v, &scalar) {

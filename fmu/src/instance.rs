@@ -800,6 +800,14 @@ fn read_output(sim: &FmuSim, output: Output) -> Value {
         Output::GuardFallbacks => Value::Integer(saturating_i32(m.guard_fallbacks())),
         Output::WaveSpeed => Value::Real(m.wave_speed().unwrap_or(f64::NAN)),
         Output::WaveSamples => Value::Integer(saturating_i32(m.wave_samples())),
+        Output::LeaderPosition | Output::LeaderSpeedNow => {
+            let open = matches!(sim.road(), Road::Open { .. });
+            let leader = match output {
+                Output::LeaderPosition => sim.leader_position(),
+                _ => sim.leader_speed(),
+            };
+            Value::Real(if open { leader } else { f64::NAN })
+        }
     }
 }
 

@@ -523,6 +523,10 @@ pub enum Output {
     WaveSpeed,
     /// Front pairs behind the wave speed estimate.
     WaveSamples,
+    /// The open-road leader's position.
+    LeaderPosition,
+    /// The open-road leader's speed in force.
+    LeaderSpeedNow,
 }
 
 /// The per-vehicle arrays.
@@ -979,7 +983,7 @@ fn build_table() -> Vec<Variable> {
         binding: Binding::LeaderSpeed,
     });
 
-    let outputs: [(Output, &str, ValueType, Option<&'static str>, &str); 11] = [
+    let outputs: [(Output, &str, ValueType, Option<&'static str>, &str); 13] = [
         (
             Output::MeanSpeed,
             "mean_speed",
@@ -1062,6 +1066,22 @@ fn build_table() -> Vec<Variable> {
             int,
             None,
             "matched wave-front pairs wave_speed averages (saturates at 2^31-1)",
+        ),
+        (
+            Output::LeaderPosition,
+            "leader_position",
+            real,
+            Some("m"),
+            "open-road leader's position (never wrapped; position[0] in FMI 2, which FMI 3's \
+             arrays have no element for); NaN on the ring",
+        ),
+        (
+            Output::LeaderSpeedNow,
+            "leader_speed_now",
+            real,
+            Some("m/s"),
+            "open-road leader's speed in force: the leader_speed input as of the last instant \
+             that sampled it (speed[0] in FMI 2); NaN on the ring",
         ),
     ];
     for (i, (output, name, value_type, unit, description)) in outputs.into_iter().enumerate() {

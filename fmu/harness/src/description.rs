@@ -1,6 +1,9 @@
 //! What the harness needs from `modelDescription.xml`: the FMI version, the
-//! GUID that `fmi2Instantiate` checks, the model identifier (the shared
-//! library's file name) and each variable's value reference and type.
+//! GUID that `fmi2Instantiate` checks (FMI 3: the instantiation token), the
+//! model identifier (the shared library's file name) and each variable's
+//! value reference and type, in either FMI 2.0 (`<ScalarVariable>` with a
+//! type element) or FMI 3.0 (one element per variable, named by its type)
+//! form.
 //!
 //! The harness finds variables by name, as an importer does, so it keeps
 //! working when value references or types in the FMU's variable table change.
@@ -22,8 +25,14 @@ pub enum VariableType {
     Enumeration,
     /// `<Boolean>` (FMI 2).
     Boolean,
-    /// `<String>` (FMI 2).
+    /// `<String>` (FMI 2 and 3).
     String,
+    /// `<Float64>` (FMI 3).
+    Float64,
+    /// `<Int32>` (FMI 3).
+    Int32,
+    /// `<UInt64>` (FMI 3).
+    UInt64,
 }
 
 impl fmt::Display for VariableType {
@@ -34,6 +43,9 @@ impl fmt::Display for VariableType {
             Self::Enumeration => "Enumeration",
             Self::Boolean => "Boolean",
             Self::String => "String",
+            Self::Float64 => "Float64",
+            Self::Int32 => "Int32",
+            Self::UInt64 => "UInt64",
         })
     }
 }
@@ -52,7 +64,7 @@ pub struct Variable {
 pub struct ModelDescription {
     /// `fmiVersion`, e.g. "2.0".
     pub fmi_version: String,
-    /// `guid` (FMI 2).
+    /// `guid` (FMI 2) or `instantiationToken` (FMI 3).
     pub guid: String,
     /// `modelIdentifier` of `<CoSimulation>`.
     pub model_identifier: String,
@@ -61,7 +73,7 @@ pub struct ModelDescription {
 }
 
 impl ModelDescription {
-    /// Reads an FMI 2.0 model description.
+    /// Reads an FMI 2.0 or FMI 3.0 model description.
     pub fn parse(xml: &str) -> Result<Self, String> {
         let mut fmi_version = None;
         let mut guid = None;
@@ -83,8 +95,40 @@ impl ModelDescription {
             let (element, attributes) = split_tag(tag)?;
             match element {
                 "fmiModelDescription" => {
-                    fmi_version = Some(required(&attributes, element, "fmiVersion")?);
-                    guid = Some(required(&attributes, element, "guid")?);
+                    let version = required(&attributes, element, "fmiVersion")?;
+                    let token = if version.starts_with('3') {
+                        "instantiationToken"
+                    } else {
+                        "guid"
+                    };
+                    guid = Some(required(&attributes, element, token)?);
+                    fmi_version = Some(version);
+                }
+                // FMI 3: the element is the type (fixed-size types this FMU
+                // does not use are not read).
+                "Float64" | "Int32" | "UInt64" | "String"
+                    if fmi_version.as_deref().is_some_and(|v| v.starts_with('3')) =>
+                {
+                    let name = required(&attributes, element, "name")?;
+                    let vr = required(&attributes, element, "valueReference")?;
+                    let value_reference = vr.parse::<u32>().map_err(|_| {
+                        format!("modelDescription.xml: {name} has valueReference {vr:?}")
+                    })?;
+                    let value_type = match element {
+                        "Float64" => VariableType::Float64,
+                        "Int32" => VariableType::Int32,
+                        "UInt64" => VariableType::UInt64,
+                        _ => VariableType::String,
+                    };
+                    let variable = Variable {
+                        value_reference,
+                        value_type,
+                    };
+                    if variables.insert(name.clone(), variable).is_some() {
+                        return Err(format!(
+                            "modelDescription.xml: variable {name} is declared twice"
+                        ));
+                    }
                 }
                 "CoSimulation" => {
                     model_identifier = Some(required(&attributes, element, "modelIdentifier")?);
@@ -230,6 +274,36 @@ mod tests {
             VariableType::Integer
         );
         assert!(d.variable("speed[3]").unwrap_err().contains("speed[3]"));
+    }
+
+    #[test]
+    fn reads_fmi3_descriptions() {
+        let xml = r#"<fmiModelDescription fmiVersion="3.0" instantiationToken="{t-3}">
+  <CoSimulation modelIdentifier="stopgo"/>
+  <ModelVariables>
+    <UInt64 name="vehicles" valueReference="1" start="100"/>
+    <String name="positions" valueReference="7"><Start value=""/></String>
+    <Float64 name="speed" valueReference="2000"><Dimension valueReference="1"/></Float64>
+    <Int32 name="steps" valueReference="207"/>
+  </ModelVariables>
+</fmiModelDescription>"#;
+        let d = ModelDescription::parse(xml).unwrap();
+        assert_eq!((d.fmi_version.as_str(), d.guid.as_str()), ("3.0", "{t-3}"));
+        assert_eq!(d.variables.len(), 4);
+        assert_eq!(
+            d.variable("speed").unwrap(),
+            Variable {
+                value_reference: 2000,
+                value_type: VariableType::Float64
+            }
+        );
+        assert_eq!(
+            d.variable("vehicles").unwrap().value_type,
+            VariableType::UInt64
+        );
+        assert!(
+            ModelDescription::parse(&xml.replace(" instantiationToken=\"{t-3}\"", "")).is_err()
+        );
     }
 
     #[test]

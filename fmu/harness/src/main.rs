@@ -1,10 +1,11 @@
 //! # stopgo-fmu-harness
 //!
-//! Tests `stopgo.fmu` on the platform it runs on, the way an FMI importer
-//! uses it: reads `modelDescription.xml` from an unpacked FMU, loads
-//! `binaries/<platform>/stopgo.<so|dll|dylib>` (the folder an FMI 2 importer
-//! such as fmpy picks on this platform), runs the ring and the open road
-//! through the FMI 2 calls (instantiate, setup, initialization, parameters,
+//! Tests `stopgo.fmu` and `stopgo-fmi3.fmu` on the platform it runs on, the
+//! way an FMI importer uses them: reads `modelDescription.xml` from an
+//! unpacked FMU, loads `binaries/<platform>/stopgo.<so|dll|dylib>` (the
+//! folder an importer such as fmpy picks on this platform for the FMU's FMI
+//! version), runs the ring and the open road through the FMI 2 or FMI 3
+//! calls (instantiate, setup, initialization, parameters,
 //! the leader-speed input, doStep with variable step sizes, get Real and
 //! Integer, get/set FMU state, serialize, deserialize into a fresh instance
 //! and continue) and prints one line of digests per scenario:
@@ -16,12 +17,14 @@
 //! It fails (exit 1) if any call fails or a replay from a saved state
 //! differs; scripts/cross.sh runs it for linux64, win64 (under wine) and
 //! aarch64 Linux (under qemu-user) and requires the same lines from each.
-//! FMI 3 will be a second [`slave::Slave`] implementation run on the same
-//! scenarios, loading from the FMI 3 platform tuple folder
-//! (`binaries/x86_64-linux`, `aarch64-linux`, `x86_64-windows`, ...).
+//! FMI 3 is a second [`slave::Slave`] implementation ([`fmi3`]) run on the
+//! same scenarios, loading from the FMI 3 platform tuple folder
+//! (`binaries/x86_64-linux`, `aarch64-linux`, `x86_64-windows`, ...); its
+//! lines start with `fmi3` and, after that word, must equal the `fmi2` ones.
 
 mod description;
 mod fmi2;
+mod fmi3;
 mod scenario;
 mod slave;
 
@@ -44,8 +47,27 @@ const FMI2_PLATFORM: &str = "darwin64";
 )))]
 compile_error!("stopgo.fmu ships for 64-bit Linux, Windows and macOS only");
 
-fn library_path(fmu: &Path, model_identifier: &str) -> PathBuf {
-    fmu.join("binaries").join(FMI2_PLATFORM).join(format!(
+/// The FMI 3.0 platform tuple of this platform (FMI 3.0 section 2.5.1.1).
+#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+const FMI3_PLATFORM: &str = "x86_64-linux";
+#[cfg(all(target_arch = "aarch64", target_os = "linux"))]
+const FMI3_PLATFORM: &str = "aarch64-linux";
+#[cfg(all(target_arch = "x86_64", windows))]
+const FMI3_PLATFORM: &str = "x86_64-windows";
+#[cfg(all(target_arch = "x86_64", target_os = "macos"))]
+const FMI3_PLATFORM: &str = "x86_64-darwin";
+#[cfg(all(target_arch = "aarch64", target_os = "macos"))]
+const FMI3_PLATFORM: &str = "aarch64-darwin";
+#[cfg(not(any(
+    all(target_arch = "x86_64", target_os = "linux"),
+    all(target_arch = "aarch64", target_os = "linux"),
+    all(target_arch = "x86_64", windows),
+    target_os = "macos"
+)))]
+compile_error!("stopgo-fmi3.fmu ships for x86_64 and aarch64 Linux, x86_64 Windows and macOS");
+
+fn library_path(fmu: &Path, platform: &str, model_identifier: &str) -> PathBuf {
+    fmu.join("binaries").join(platform).join(format!(
         "{model_identifier}.{}",
         std::env::consts::DLL_EXTENSION
     ))
@@ -56,24 +78,36 @@ fn run(fmu: &Path) -> Result<(), String> {
     let xml = std::fs::read_to_string(&xml_path)
         .map_err(|e| format!("cannot read {}: {e}", xml_path.display()))?;
     let description = ModelDescription::parse(&xml)?;
-    if description.fmi_version != "2.0" {
-        return Err(format!(
-            "{}: fmiVersion {:?}; this harness imports FMI 2.0",
-            xml_path.display(),
-            description.fmi_version
-        ));
-    }
-    let library = library_path(fmu, &description.model_identifier);
+    let fmi3 = match description.fmi_version.as_str() {
+        "2.0" => false,
+        "3.0" => true,
+        other => {
+            return Err(format!(
+                "{}: fmiVersion {other:?}; this harness imports FMI 2.0 and 3.0",
+                xml_path.display()
+            ));
+        }
+    };
+    let platform = if fmi3 { FMI3_PLATFORM } else { FMI2_PLATFORM };
+    let library = library_path(fmu, platform, &description.model_identifier);
     eprintln!(
         "stopgo-fmu-harness: {} ({}-{})",
         library.display(),
         std::env::consts::ARCH,
         std::env::consts::OS
     );
-    let fmu = fmi2::Fmu::load(&library, description)?;
-    for scenario in [scenario::ring(), scenario::open_road()] {
-        let report = scenario.run(|name| fmu.instantiate(name))?;
-        println!("fmi2 {report}");
+    if fmi3 {
+        let fmu = fmi3::Fmu::load(&library, description)?;
+        for scenario in [scenario::ring(), scenario::open_road()] {
+            let report = scenario.run(|name| fmu.instantiate(name))?;
+            println!("fmi3 {report}");
+        }
+    } else {
+        let fmu = fmi2::Fmu::load(&library, description)?;
+        for scenario in [scenario::ring(), scenario::open_road()] {
+            let report = scenario.run(|name| fmu.instantiate(name))?;
+            println!("fmi2 {report}");
+        }
     }
     Ok(())
 }

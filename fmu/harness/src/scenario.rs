@@ -242,7 +242,7 @@ impl Scenario {
         let restored = self.tail(&mut a)?;
         if restored != straight {
             return Err(format!(
-                "{}: after fmi2SetFMUstate the run differs (trajectory, metrics {:08x?} against {:08x?})",
+                "{}: after setting the FMU state the run differs (trajectory, metrics {:08x?} against {:08x?})",
                 self.name, restored, straight
             ));
         }

@@ -2,10 +2,10 @@
 //! version: set parameters and inputs by name, initialize, step, read
 //! outputs, and get, set, serialize and deserialize the FMU state.
 //!
-//! [`crate::fmi2`] implements it for FMI 2.0. An FMI 3.0 importer is a second
-//! implementation (the per-vehicle outputs become arrays: it overrides
-//! [`Slave::vehicle_reals`] and [`Slave::vehicle_integers`]), and the same
-//! scenarios then run through it unchanged.
+//! [`crate::fmi2`] implements it for FMI 2.0 and [`crate::fmi3`] for FMI
+//! 3.0 (the per-vehicle outputs are arrays there: it overrides
+//! [`Slave::vehicle_reals`] and [`Slave::vehicle_integers`]); the same
+//! scenarios run through both unchanged.
 
 use std::ops::Range;
 
