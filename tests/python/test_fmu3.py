@@ -448,3 +448,31 @@ def test_a_wrong_token_is_refused(md3, unzipped3):
         fmu.instantiate(logMessage=lambda env, st, cat, msg: messages.append(msg.decode()))
     assert any("instantiationToken" in m for m in messages), messages
     assert md3.guid != "{00000000-0000-0000-0000-000000000000}"
+
+
+def test_the_old_boolean_guard_works_in_fmi3_too(slave3):
+    s = slave3()
+    s.fmu.setBoolean([s.vr("guard")], [False])
+    s.fmu.enterInitializationMode()
+    assert s.fmu.getBoolean([s.vr("guard")]) == [False]
+    assert s.get("guard") == [2], "false is off"
+
+
+# ---- the README's examples ----------------------------------------------------
+
+
+def test_the_readmes_fmpy_examples_run_and_agree(fmu_path, tmp_path):
+    readme = (pathlib.Path(__file__).resolve().parents[2] / "README.md").read_text()
+    section = readme[readme.index("## FMU"):readme.index("### FMU parameters")]
+    blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    assert len(blocks) == 2, "one fmpy example per FMI version"
+    fmus = str(pathlib.Path(fmu_path).parent) + "/"
+    printed = []
+    for i, code in enumerate(blocks):
+        assert ("stopgo-fmi3.fmu" in code) == (i == 1)
+        script = tmp_path / f"example{i}.py"
+        script.write_text(code.replace("target/fmu/", fmus))
+        done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+        printed.append(done.stdout.split())
+    assert len(printed[0]) == 2 and printed[0] == printed[1], printed
