@@ -317,6 +317,20 @@ fn render3(token: &str) -> String {
     x
 }
 
+/// `documentation/index.html` of `stopgo-fmi3.fmu`: [`documentation_html`]
+/// (the same table and the same behaviour) with what FMI 3 does otherwise.
+pub fn documentation_html_fmi3() -> String {
+    let note = "<h2>FMI 3.0</h2>\n<p>This is the FMI 3.0 co-simulation FMU. Every FMI 2 \
+        function named below has its FMI 3 counterpart (<code>fmi3DoStep</code>, \
+        <code>fmi3GetFloat64</code>, ...; start and stop time are arguments of \
+        <code>fmi3EnterInitializationMode</code>). The per-vehicle quantities are arrays of \
+        <code>vehicles</code> elements (a UInt64 structural parameter): element j is vehicle j \
+        on the ring and follower j + 1 on the open road; the open road's leader is \
+        <code>leader_position</code> and <code>leader_speed_now</code>. The table below lists \
+        the FMI 2 view, one row per array.</p>\n";
+    documentation_html().replacen("<h2>Stepping</h2>", &format!("{note}<h2>Stepping</h2>"), 1)
+}
+
 /// `documentation/index.html`: how to use the FMU, and the variable table.
 pub fn documentation_html() -> String {
     let tau = Params::default().time_gap;

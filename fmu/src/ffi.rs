@@ -1,5 +1,7 @@
-//! The FMI 2.0 C interface: every Common and Co-Simulation function, and all
-//! of the crate's `unsafe`.
+//! The FMI 2.0 C interface: every Common and Co-Simulation function; and the
+//! component, the call wrapper and the FMU-state functions that the FMI 3.0
+//! interface ([`crate::ffi3`]) runs through too. With `ffi3`, all of the
+//! crate's `unsafe`.
 //!
 //! Each exported function follows Reference-FMUs' `fmi2Functions.c`: it
 //! checks for NULL, then the allowed-state mask of the function, then calls

@@ -4,8 +4,8 @@
 //! One shared library exports both `fmi2*` and `fmi3*` symbols (their names
 //! differ, so one file serves both FMUs; each FMU's description makes the
 //! importer call one set). An `fmi3Instance` points to the same
-//! [`Component`] as an `fmi2Component`, each function runs through the same
-//! [`call`] (NULL check, allowed-state mask, `catch_unwind`, logging, error
+//! `Component` as an `fmi2Component`, each function runs through the same
+//! `call` (NULL check, allowed-state mask, `catch_unwind`, logging, error
 //! state) and the same safe [`Instance`](crate::Instance) methods; only the
 //! argument lists differ. Arrays are read through [`crate::fmi3`], which
 //! maps them onto the table's per-vehicle elements. The safety contract of

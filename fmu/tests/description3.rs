@@ -185,3 +185,18 @@ fn the_model_structure_lists_every_output_in_order() {
         text.matches("<Output ").count() + text.matches("<InitialUnknown ").count()
     );
 }
+
+#[test]
+fn the_fmi3_documentation_says_what_differs() {
+    let html = stopgo_fmu::description::documentation_html_fmi3();
+    let note = html.find("<h2>FMI 3.0</h2>").expect("an FMI 3.0 section");
+    assert!(
+        note < html
+            .find("<h2>Stepping</h2>")
+            .expect("the stepping section")
+    );
+    for word in ["fmi3DoStep", "structural parameter", "leader_position"] {
+        assert!(html.contains(word), "{word}");
+    }
+    assert!(!stopgo_fmu::documentation_html().contains("<h2>FMI 3.0</h2>"));
+}

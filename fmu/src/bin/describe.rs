@@ -30,7 +30,11 @@ fn main() -> ExitCode {
         ),
         (
             dir.join("documentation").join("index.html"),
-            stopgo_fmu::documentation_html(),
+            if fmi3 {
+                stopgo_fmu::description::documentation_html_fmi3()
+            } else {
+                stopgo_fmu::documentation_html()
+            },
         ),
     ];
     for (path, text) in files {
