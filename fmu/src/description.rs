@@ -24,11 +24,15 @@ pub const DEFAULT_STOP_TIME: f64 = 600.0;
 
 const GUID_PLACEHOLDER: &str = "@GUID@";
 
-static DESCRIPTION: LazyLock<(String, String)> = LazyLock::new(|| {
+static DESCRIPTION: LazyLock<(String, String)> = LazyLock::new(|| with_token(render));
+
+/// A description rendered by `render` with its GUID (or instantiation
+/// token): a hash of the document with a placeholder in the token's place.
+fn with_token(render: fn(&str) -> String) -> (String, String) {
     let template = render(GUID_PLACEHOLDER);
-    let guid = guid_of(&template);
-    (template.replace(GUID_PLACEHOLDER, &guid), guid)
-});
+    let token = guid_of(&template);
+    (template.replace(GUID_PLACEHOLDER, &token), token)
+}
 
 /// The complete `modelDescription.xml`.
 pub fn model_description_xml() -> &'static str {
@@ -205,11 +209,7 @@ fn render(guid: &str) -> String {
     x
 }
 
-static DESCRIPTION3: LazyLock<(String, String)> = LazyLock::new(|| {
-    let template = render3(GUID_PLACEHOLDER);
-    let token = guid_of(&template);
-    (template.replace(GUID_PLACEHOLDER, &token), token)
-});
+static DESCRIPTION3: LazyLock<(String, String)> = LazyLock::new(|| with_token(render3));
 
 /// The complete FMI 3.0 `modelDescription.xml` of `stopgo-fmi3.fmu`: the
 /// same table as [`model_description_xml`], with the per-vehicle quantities

@@ -285,56 +285,64 @@ fn wrong(v: Value) -> ! {
     unreachable!("the table lookup checked the type, got {v:?}")
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi3GetFloat64(
-    instance: fmi3Instance,
-    valueReferences: *const fmi3ValueReference,
-    nValueReferences: usize,
-    values: *mut fmi3Float64,
-    nValues: usize,
-) -> fmi3Status {
-    // SAFETY: FMI 3.0 contract (module docs).
-    unsafe {
-        get_values(
-            instance,
-            "fmi3GetFloat64",
-            Type3::Float64,
-            valueReferences,
-            nValueReferences,
-            values,
-            nValues,
-            |_, _, v| match v {
-                Value::Real(x) => Ok(x),
-                other => wrong(other),
-            },
-        )
-    }
+/// The getter and the setter of a type whose values convert one to one.
+macro_rules! get_set {
+    ($($get:ident $set:ident $ty:ident $type3:ident $value:ident;)*) => {$(
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $get(
+            instance: fmi3Instance,
+            valueReferences: *const fmi3ValueReference,
+            nValueReferences: usize,
+            values: *mut $ty,
+            nValues: usize,
+        ) -> fmi3Status {
+            // SAFETY: FMI 3.0 contract (module docs).
+            unsafe {
+                get_values(
+                    instance,
+                    stringify!($get),
+                    Type3::$type3,
+                    valueReferences,
+                    nValueReferences,
+                    values,
+                    nValues,
+                    |_, _, v| match v {
+                        Value::$value(x) => Ok(x),
+                        other => wrong(other),
+                    },
+                )
+            }
+        }
+
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $set(
+            instance: fmi3Instance,
+            valueReferences: *const fmi3ValueReference,
+            nValueReferences: usize,
+            values: *const $ty,
+            nValues: usize,
+        ) -> fmi3Status {
+            // SAFETY: FMI 3.0 contract (module docs).
+            unsafe {
+                set_values(
+                    instance,
+                    stringify!($set),
+                    Type3::$type3,
+                    valueReferences,
+                    nValueReferences,
+                    values,
+                    nValues,
+                    |_, v| Ok(Value::$value(v)),
+                )
+            }
+        }
+    )*};
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi3GetInt32(
-    instance: fmi3Instance,
-    valueReferences: *const fmi3ValueReference,
-    nValueReferences: usize,
-    values: *mut fmi3Int32,
-    nValues: usize,
-) -> fmi3Status {
-    // SAFETY: FMI 3.0 contract (module docs).
-    unsafe {
-        get_values(
-            instance,
-            "fmi3GetInt32",
-            Type3::Int32,
-            valueReferences,
-            nValueReferences,
-            values,
-            nValues,
-            |_, _, v| match v {
-                Value::Integer(x) => Ok(x),
-                other => wrong(other),
-            },
-        )
-    }
+get_set! {
+    fmi3GetFloat64 fmi3SetFloat64 fmi3Float64 Float64 Real;
+    fmi3GetInt32 fmi3SetInt32 fmi3Int32 Int32 Integer;
+    fmi3GetBoolean fmi3SetBoolean fmi3Boolean Boolean Boolean;
 }
 
 #[unsafe(no_mangle)]
@@ -357,32 +365,6 @@ pub unsafe extern "C" fn fmi3GetUInt64(
             nValues,
             |_, r, v| match v {
                 Value::Integer(x) => view::as_uint64(r, x),
-                other => wrong(other),
-            },
-        )
-    }
-}
-
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi3GetBoolean(
-    instance: fmi3Instance,
-    valueReferences: *const fmi3ValueReference,
-    nValueReferences: usize,
-    values: *mut fmi3Boolean,
-    nValues: usize,
-) -> fmi3Status {
-    // SAFETY: FMI 3.0 contract (module docs).
-    unsafe {
-        get_values(
-            instance,
-            "fmi3GetBoolean",
-            Type3::Boolean,
-            valueReferences,
-            nValueReferences,
-            values,
-            nValues,
-            |_, _, v| match v {
-                Value::Boolean(x) => Ok(x),
                 other => wrong(other),
             },
         )
@@ -468,52 +450,6 @@ unsafe fn set_values<T: Copy>(
 }
 
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi3SetFloat64(
-    instance: fmi3Instance,
-    valueReferences: *const fmi3ValueReference,
-    nValueReferences: usize,
-    values: *const fmi3Float64,
-    nValues: usize,
-) -> fmi3Status {
-    // SAFETY: FMI 3.0 contract (module docs).
-    unsafe {
-        set_values(
-            instance,
-            "fmi3SetFloat64",
-            Type3::Float64,
-            valueReferences,
-            nValueReferences,
-            values,
-            nValues,
-            |_, v| Ok(Value::Real(v)),
-        )
-    }
-}
-
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi3SetInt32(
-    instance: fmi3Instance,
-    valueReferences: *const fmi3ValueReference,
-    nValueReferences: usize,
-    values: *const fmi3Int32,
-    nValues: usize,
-) -> fmi3Status {
-    // SAFETY: FMI 3.0 contract (module docs).
-    unsafe {
-        set_values(
-            instance,
-            "fmi3SetInt32",
-            Type3::Int32,
-            valueReferences,
-            nValueReferences,
-            values,
-            nValues,
-            |_, v| Ok(Value::Integer(v)),
-        )
-    }
-}
-
-#[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi3SetUInt64(
     instance: fmi3Instance,
     valueReferences: *const fmi3ValueReference,
@@ -532,29 +468,6 @@ pub unsafe extern "C" fn fmi3SetUInt64(
             values,
             nValues,
             view::uint64_value,
-        )
-    }
-}
-
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi3SetBoolean(
-    instance: fmi3Instance,
-    valueReferences: *const fmi3ValueReference,
-    nValueReferences: usize,
-    values: *const fmi3Boolean,
-    nValues: usize,
-) -> fmi3Status {
-    // SAFETY: FMI 3.0 contract (module docs).
-    unsafe {
-        set_values(
-            instance,
-            "fmi3SetBoolean",
-            Type3::Boolean,
-            valueReferences,
-            nValueReferences,
-            values,
-            nValues,
-            |_, v| Ok(Value::Boolean(v)),
         )
     }
 }

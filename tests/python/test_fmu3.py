@@ -232,19 +232,8 @@ def test_a_braking_input_gives_fmi2s_bits(fmu_path, fmu3_path):
         assert r3["speed"][-1][0] == 5.0
 
 
-SCENARIOS = {
-    "ring_mav": (
-        dict(road="ring", vehicles=50, ring_length=1000.0, kind="MAV", mpr=0.1,
-             placement="random", horizon=150.0, warmup=0.0, runs=4),
-        dict(road=1, vehicles=50, ring_length=1000.0, kind=2, mpr=0.1, placement=0),
-    ),
-    "open_pcv_even": (
-        dict(road="open", vehicles=30, initial_spacing=20.0, kind="PCV", mpr=0.2,
-             placement="even", horizon=150.0, warmup=0.0, runs=4),
-        dict(road=0, vehicles=30, initial_spacing=20.0, kind=3, mpr=0.2, placement=1,
-             leader_speed=(20.0 - 7.5) / 1.5),
-    ),
-}
+# The scenarios of test_fmu.py's FMI 2 comparison with the CLI, through FMI 3.
+from test_fmu import SCENARIOS, toml_value  # noqa: E402
 
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
@@ -252,8 +241,7 @@ def test_fmi3_and_stopgo_run_give_the_same_bits(name, slave3, stopgo_exe, tmp_pa
     cli, params = SCENARIOS[name]
     seed = 0x1234_5678_9ABC_DEF0  # above 2^32: both halves matter
     scenario = tmp_path / f"{name}.toml"
-    scenario.write_text("".join(
-        f'{k} = "{v}"\n' if isinstance(v, str) else f"{k} = {v!r}\n" for k, v in cli.items()))
+    scenario.write_text("".join(f"{k} = {toml_value(v)}\n" for k, v in cli.items()))
     done = subprocess.run(
         [str(stopgo_exe), "run", str(scenario), "--seed", str(seed), "--run-index", "3",
          "--out", str(tmp_path / "out")], capture_output=True, text=True)

@@ -120,15 +120,7 @@ impl ModelDescription {
                         "UInt64" => VariableType::UInt64,
                         _ => VariableType::String,
                     };
-                    let variable = Variable {
-                        value_reference,
-                        value_type,
-                    };
-                    if variables.insert(name.clone(), variable).is_some() {
-                        return Err(format!(
-                            "modelDescription.xml: variable {name} is declared twice"
-                        ));
-                    }
+                    declare(&mut variables, name, value_reference, value_type)?;
                 }
                 "CoSimulation" => {
                     model_identifier = Some(required(&attributes, element, "modelIdentifier")?);
@@ -154,15 +146,7 @@ impl ModelDescription {
                             "Boolean" => VariableType::Boolean,
                             _ => VariableType::String,
                         };
-                        let variable = Variable {
-                            value_reference,
-                            value_type,
-                        };
-                        if variables.insert(name.clone(), variable).is_some() {
-                            return Err(format!(
-                                "modelDescription.xml: variable {name} is declared twice"
-                            ));
-                        }
+                        declare(&mut variables, name, value_reference, value_type)?;
                     }
                 }
                 _ => {}
@@ -189,6 +173,25 @@ impl ModelDescription {
             .get(name)
             .copied()
             .ok_or_else(|| format!("the FMU declares no variable {name:?}"))
+    }
+}
+
+/// Adds one variable, refusing a second declaration of its name.
+fn declare(
+    variables: &mut HashMap<String, Variable>,
+    name: String,
+    value_reference: u32,
+    value_type: VariableType,
+) -> Result<(), String> {
+    let variable = Variable {
+        value_reference,
+        value_type,
+    };
+    match variables.insert(name.clone(), variable) {
+        Some(_) => Err(format!(
+            "modelDescription.xml: variable {name} is declared twice"
+        )),
+        None => Ok(()),
     }
 }
 
