@@ -132,6 +132,17 @@ def test_fmpy_validate_finds_no_problem(fmu3_path):
     assert validate_fmu(fmu3_path) == []
 
 
+def test_fmutool_check_reports_no_problem(fmu3_path):
+    fmutool = pathlib.Path(sys.executable).with_name("fmutool")
+    done = subprocess.run([str(fmutool), "-input", fmu3_path, "-check"], capture_output=True,
+                          text=True)
+    out = done.stdout + done.stderr
+    assert done.returncode == 0, out
+    assert "This FMU seems to be compliant with FMI-3.0" in out, out
+    assert "No semantic error against the FMI-3 standard" in out, out
+    assert not re.search(r"^\s*(ERROR|WARNING)", out, re.MULTILINE), out
+
+
 def test_the_archive_holds_the_three_platforms(fmu3_path):
     import zipfile
 
