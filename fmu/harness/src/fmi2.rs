@@ -1,12 +1,14 @@
 //! The FMI 2.0 co-simulation functions, loaded from the FMU's shared library
-//! with `libloading`, and one instance behind a safe [`Slave`] interface. All
-//! of the harness's `unsafe` is here.
+//! with `libloading`, and one instance behind a safe [`Slave`] interface.
+//! The harness's `unsafe` is here, in [`crate::fmi3`] and in
+//! [`crate::common`] (library symbols and the FMU-state calls both share).
 //!
 //! The types are the FMI 2.0 headers' (`fmi2TypesPlatform.h`,
 //! `fmi2FunctionTypes.h`), declared here rather than taken from fmi-sys, so
 //! that the harness cross-compiles without bindgen or a C compiler for the
 //! target.
 
+use crate::common::{self, StateApi, StateHandle, States, Status, check};
 use crate::description::{ModelDescription, VariableType};
 use crate::slave::{Slave, Value};
 use libloading::Library;
@@ -15,13 +17,10 @@ use std::path::Path;
 use std::ptr::null_mut;
 use std::rc::Rc;
 
-type Component = *mut c_void;
-type FmuState = *mut c_void;
-type Status = c_int;
+type Component = common::Handle;
 type Boolean = c_int;
 type ValueReference = c_uint;
 
-const OK: Status = 0;
 const CO_SIMULATION: c_int = 1;
 const TRUE: Boolean = 1;
 const FALSE: Boolean = 0;
@@ -112,12 +111,7 @@ struct Api {
     set_integer:
         unsafe extern "C" fn(Component, *const ValueReference, usize, *const c_int) -> Status,
     do_step: unsafe extern "C" fn(Component, f64, f64, Boolean) -> Status,
-    get_fmu_state: unsafe extern "C" fn(Component, *mut FmuState) -> Status,
-    set_fmu_state: unsafe extern "C" fn(Component, FmuState) -> Status,
-    free_fmu_state: unsafe extern "C" fn(Component, *mut FmuState) -> Status,
-    serialized_size: unsafe extern "C" fn(Component, FmuState, *mut usize) -> Status,
-    serialize: unsafe extern "C" fn(Component, FmuState, *mut c_char, usize) -> Status,
-    deserialize: unsafe extern "C" fn(Component, *const c_char, usize, *mut FmuState) -> Status,
+    states: StateApi,
     _library: Library,
 }
 
@@ -136,14 +130,12 @@ impl Fmu {
         let lib = unsafe { Library::new(library) }
             .map_err(|e| format!("cannot load {}: {e}", library.display()))?;
         macro_rules! function {
-            ($name:literal) => {{
+            ($name:literal) => {
                 // SAFETY: the symbol is an FMI 2.0 function, whose C type the
                 // field's type restates; the pointer is used only while
                 // `_library` (stored beside it) keeps the library loaded.
-                let symbol = unsafe { lib.get(concat!($name, "\0").as_bytes()) }
-                    .map_err(|e| format!("{}: no {}: {e}", library.display(), $name))?;
-                *symbol
-            }};
+                unsafe { common::function(&lib, library, $name)? }
+            };
         }
         let api = Api {
             instantiate: function!("fmi2Instantiate"),
@@ -157,12 +149,21 @@ impl Fmu {
             set_real: function!("fmi2SetReal"),
             set_integer: function!("fmi2SetInteger"),
             do_step: function!("fmi2DoStep"),
-            get_fmu_state: function!("fmi2GetFMUstate"),
-            set_fmu_state: function!("fmi2SetFMUstate"),
-            free_fmu_state: function!("fmi2FreeFMUstate"),
-            serialized_size: function!("fmi2SerializedFMUstateSize"),
-            serialize: function!("fmi2SerializeFMUstate"),
-            deserialize: function!("fmi2DeSerializeFMUstate"),
+            // SAFETY: as for `function!`.
+            states: unsafe {
+                StateApi::load(
+                    &lib,
+                    library,
+                    [
+                        "fmi2GetFMUstate",
+                        "fmi2SetFMUstate",
+                        "fmi2FreeFMUstate",
+                        "fmi2SerializedFMUstateSize",
+                        "fmi2SerializeFMUstate",
+                        "fmi2DeSerializeFMUstate",
+                    ],
+                )?
+            },
             _library: lib,
         };
         let guid = CString::new(description.guid.clone())
@@ -197,7 +198,7 @@ impl Fmu {
             api: Rc::clone(&self.api),
             description: Rc::clone(&self.description),
             component,
-            states: Vec::new(),
+            states: States::default(),
         })
     }
 }
@@ -207,19 +208,7 @@ pub struct Instance {
     api: Rc<Api>,
     description: Rc<ModelDescription>,
     component: Component,
-    states: Vec<FmuState>,
-}
-
-/// An FMU state of an [`Instance`]: an index into its states.
-#[derive(Clone, Copy, Debug)]
-pub struct StateHandle(usize);
-
-fn check(function: &str, status: Status) -> Result<(), String> {
-    if status == OK {
-        Ok(())
-    } else {
-        Err(format!("{function} returned status {status}"))
-    }
+    states: States,
 }
 
 impl Instance {
@@ -238,13 +227,6 @@ impl Instance {
                 }
             })
             .collect()
-    }
-
-    fn state(&self, handle: StateHandle) -> Result<FmuState, String> {
-        self.states
-            .get(handle.0)
-            .copied()
-            .ok_or_else(|| format!("no FMU state {}", handle.0))
     }
 }
 
@@ -318,52 +300,29 @@ impl Slave for Instance {
     }
 
     fn get_state(&mut self) -> Result<StateHandle, String> {
-        let mut state: FmuState = null_mut();
-        // SAFETY: a NULL slot asks the FMU for a new state.
-        check("fmi2GetFMUstate", unsafe {
-            (self.api.get_fmu_state)(self.component, &mut state)
-        })?;
-        self.states.push(state);
-        Ok(StateHandle(self.states.len() - 1))
+        // SAFETY: a live component of this library.
+        unsafe { self.states.get(&self.api.states, self.component) }
     }
 
     fn set_state(&mut self, state: StateHandle) -> Result<(), String> {
-        let state = self.state(state)?;
-        // SAFETY: a state this instance made and has not freed.
-        check("fmi2SetFMUstate", unsafe {
-            (self.api.set_fmu_state)(self.component, state)
-        })
+        // SAFETY: as above.
+        unsafe { self.states.set(&self.api.states, self.component, state) }
     }
 
     fn serialize(&mut self, state: StateHandle) -> Result<Vec<u8>, String> {
-        let state = self.state(state)?;
-        let mut size = 0usize;
-        // SAFETY: a live state of this instance; `size` is writable.
-        check("fmi2SerializedFMUstateSize", unsafe {
-            (self.api.serialized_size)(self.component, state, &mut size)
-        })?;
-        let mut bytes = vec![0u8; size];
-        // SAFETY: `bytes` holds `size` writable bytes.
-        check("fmi2SerializeFMUstate", unsafe {
-            (self.api.serialize)(self.component, state, bytes.as_mut_ptr().cast(), size)
-        })?;
-        Ok(bytes)
+        // SAFETY: as above.
+        unsafe {
+            self.states
+                .serialize(&self.api.states, self.component, state)
+        }
     }
 
     fn deserialize(&mut self, bytes: &[u8]) -> Result<StateHandle, String> {
-        let mut state: FmuState = null_mut();
-        // SAFETY: `bytes` is readable for its length; a NULL slot asks for a
-        // new state.
-        check("fmi2DeSerializeFMUstate", unsafe {
-            (self.api.deserialize)(
-                self.component,
-                bytes.as_ptr().cast(),
-                bytes.len(),
-                &mut state,
-            )
-        })?;
-        self.states.push(state);
-        Ok(StateHandle(self.states.len() - 1))
+        // SAFETY: as above.
+        unsafe {
+            self.states
+                .deserialize(&self.api.states, self.component, bytes)
+        }
     }
 
     fn terminate(&mut self) -> Result<(), String> {
@@ -376,13 +335,8 @@ impl Slave for Instance {
 
 impl Drop for Instance {
     fn drop(&mut self) {
-        for state in &mut self.states {
-            // SAFETY: each state was made by this instance and is freed once.
-            let status = unsafe { (self.api.free_fmu_state)(self.component, state) };
-            if status != OK {
-                eprintln!("fmi2FreeFMUstate returned status {status}");
-            }
-        }
+        // SAFETY: a live component; its states are not used after this.
+        unsafe { self.states.free_all(&self.api.states, self.component) };
         // SAFETY: the component is live and not used after this.
         unsafe { (self.api.free_instance)(self.component) };
     }

@@ -16,21 +16,18 @@
 //! `fmi3FunctionTypes.h`), declared here for the reason given in
 //! [`crate::fmi2`].
 
+use crate::common::{self, StateApi, StateHandle, States, Status, check};
 use crate::description::{ModelDescription, VariableType};
 use crate::slave::{Slave, Value};
 use libloading::Library;
-use std::ffi::{CStr, CString, c_char, c_int, c_void};
+use std::ffi::{CStr, CString, c_char, c_void};
 use std::ops::Range;
 use std::path::Path;
 use std::ptr::{null, null_mut};
 use std::rc::Rc;
 
-type Instance3 = *mut c_void;
-type FmuState = *mut c_void;
-type Status = c_int;
+type Instance3 = common::Handle;
 type ValueReference = u32;
-
-const OK: Status = 0;
 
 /// `fmi3LogMessageCallback`.
 type LogMessage = unsafe extern "C" fn(
@@ -104,12 +101,7 @@ struct Api {
         *mut bool,
         *mut f64,
     ) -> Status,
-    get_fmu_state: unsafe extern "C" fn(Instance3, *mut FmuState) -> Status,
-    set_fmu_state: unsafe extern "C" fn(Instance3, FmuState) -> Status,
-    free_fmu_state: unsafe extern "C" fn(Instance3, *mut FmuState) -> Status,
-    serialized_size: unsafe extern "C" fn(Instance3, FmuState, *mut usize) -> Status,
-    serialize: unsafe extern "C" fn(Instance3, FmuState, *mut u8, usize) -> Status,
-    deserialize: unsafe extern "C" fn(Instance3, *const u8, usize, *mut FmuState) -> Status,
+    states: StateApi,
     _library: Library,
 }
 
@@ -128,14 +120,12 @@ impl Fmu {
         let lib = unsafe { Library::new(library) }
             .map_err(|e| format!("cannot load {}: {e}", library.display()))?;
         macro_rules! function {
-            ($name:literal) => {{
+            ($name:literal) => {
                 // SAFETY: the symbol is an FMI 3.0 function, whose C type the
                 // field's type restates; the pointer is used only while
                 // `_library` (stored beside it) keeps the library loaded.
-                let symbol = unsafe { lib.get(concat!($name, "\0").as_bytes()) }
-                    .map_err(|e| format!("{}: no {}: {e}", library.display(), $name))?;
-                *symbol
-            }};
+                unsafe { common::function(&lib, library, $name)? }
+            };
         }
         let api = Api {
             instantiate: function!("fmi3InstantiateCoSimulation"),
@@ -150,12 +140,21 @@ impl Fmu {
             set_int32: function!("fmi3SetInt32"),
             set_uint64: function!("fmi3SetUInt64"),
             do_step: function!("fmi3DoStep"),
-            get_fmu_state: function!("fmi3GetFMUState"),
-            set_fmu_state: function!("fmi3SetFMUState"),
-            free_fmu_state: function!("fmi3FreeFMUState"),
-            serialized_size: function!("fmi3SerializedFMUStateSize"),
-            serialize: function!("fmi3SerializeFMUState"),
-            deserialize: function!("fmi3DeserializeFMUState"),
+            // SAFETY: as for `function!`.
+            states: unsafe {
+                StateApi::load(
+                    &lib,
+                    library,
+                    [
+                        "fmi3GetFMUState",
+                        "fmi3SetFMUState",
+                        "fmi3FreeFMUState",
+                        "fmi3SerializedFMUStateSize",
+                        "fmi3SerializeFMUState",
+                        "fmi3DeserializeFMUState",
+                    ],
+                )?
+            },
             _library: lib,
         };
         let token = CString::new(description.guid.clone())
@@ -195,7 +194,7 @@ impl Fmu {
             api: Rc::clone(&self.api),
             description: Rc::clone(&self.description),
             instance,
-            states: Vec::new(),
+            states: States::default(),
         })
     }
 }
@@ -205,19 +204,7 @@ pub struct Instance {
     api: Rc<Api>,
     description: Rc<ModelDescription>,
     instance: Instance3,
-    states: Vec<FmuState>,
-}
-
-/// An FMU state of an [`Instance`]: an index into its states.
-#[derive(Clone, Copy, Debug)]
-pub struct StateHandle(usize);
-
-fn check(function: &str, status: Status) -> Result<(), String> {
-    if status == OK {
-        Ok(())
-    } else {
-        Err(format!("{function} returned status {status}"))
-    }
+    states: States,
 }
 
 impl Instance {
@@ -275,13 +262,6 @@ impl Instance {
     fn element(open: bool, n: usize, k: usize) -> Option<usize> {
         let j = if open { k.checked_sub(1)? } else { k };
         (j < n).then_some(j)
-    }
-
-    fn state(&self, handle: StateHandle) -> Result<FmuState, String> {
-        self.states
-            .get(handle.0)
-            .copied()
-            .ok_or_else(|| format!("no FMU state {}", handle.0))
     }
 }
 
@@ -363,47 +343,29 @@ impl Slave for Instance {
     }
 
     fn get_state(&mut self) -> Result<StateHandle, String> {
-        let mut state: FmuState = null_mut();
-        // SAFETY: a NULL slot asks the FMU for a new state.
-        check("fmi3GetFMUState", unsafe {
-            (self.api.get_fmu_state)(self.instance, &mut state)
-        })?;
-        self.states.push(state);
-        Ok(StateHandle(self.states.len() - 1))
+        // SAFETY: a live instance of this library.
+        unsafe { self.states.get(&self.api.states, self.instance) }
     }
 
     fn set_state(&mut self, state: StateHandle) -> Result<(), String> {
-        let state = self.state(state)?;
-        // SAFETY: a state this instance made and has not freed.
-        check("fmi3SetFMUState", unsafe {
-            (self.api.set_fmu_state)(self.instance, state)
-        })
+        // SAFETY: as above.
+        unsafe { self.states.set(&self.api.states, self.instance, state) }
     }
 
     fn serialize(&mut self, state: StateHandle) -> Result<Vec<u8>, String> {
-        let state = self.state(state)?;
-        let mut size = 0usize;
-        // SAFETY: a live state of this instance; `size` is writable.
-        check("fmi3SerializedFMUStateSize", unsafe {
-            (self.api.serialized_size)(self.instance, state, &mut size)
-        })?;
-        let mut bytes = vec![0u8; size];
-        // SAFETY: `bytes` holds `size` writable bytes.
-        check("fmi3SerializeFMUState", unsafe {
-            (self.api.serialize)(self.instance, state, bytes.as_mut_ptr(), size)
-        })?;
-        Ok(bytes)
+        // SAFETY: as above.
+        unsafe {
+            self.states
+                .serialize(&self.api.states, self.instance, state)
+        }
     }
 
     fn deserialize(&mut self, bytes: &[u8]) -> Result<StateHandle, String> {
-        let mut state: FmuState = null_mut();
-        // SAFETY: `bytes` is readable for its length; a NULL slot asks for a
-        // new state.
-        check("fmi3DeserializeFMUState", unsafe {
-            (self.api.deserialize)(self.instance, bytes.as_ptr(), bytes.len(), &mut state)
-        })?;
-        self.states.push(state);
-        Ok(StateHandle(self.states.len() - 1))
+        // SAFETY: as above.
+        unsafe {
+            self.states
+                .deserialize(&self.api.states, self.instance, bytes)
+        }
     }
 
     fn terminate(&mut self) -> Result<(), String> {
@@ -451,13 +413,8 @@ impl Slave for Instance {
 
 impl Drop for Instance {
     fn drop(&mut self) {
-        for state in &mut self.states {
-            // SAFETY: each state was made by this instance and is freed once.
-            let status = unsafe { (self.api.free_fmu_state)(self.instance, state) };
-            if status != OK {
-                eprintln!("fmi3FreeFMUState returned status {status}");
-            }
-        }
+        // SAFETY: a live instance; its states are not used after this.
+        unsafe { self.states.free_all(&self.api.states, self.instance) };
         // SAFETY: the instance is live and not used after this.
         unsafe { (self.api.free_instance)(self.instance) };
     }

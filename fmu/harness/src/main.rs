@@ -22,6 +22,7 @@
 //! (`binaries/x86_64-linux`, `aarch64-linux`, `x86_64-windows`, ...); its
 //! lines start with `fmi3` and, after that word, must equal the `fmi2` ones.
 
+mod common;
 mod description;
 mod fmi2;
 mod fmi3;
