@@ -173,37 +173,45 @@ pub unsafe extern "C" fn fmi3ExitInitializationMode(instance: fmi3Instance) -> f
 
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi3EnterConfigurationMode(instance: fmi3Instance) -> fmi3Status {
-    const F: &str = "fmi3EnterConfigurationMode";
     // SAFETY: FMI 3.0 contract (module docs).
-    unsafe {
-        call(instance, F, allowed::ENTER_INITIALIZATION_MODE, |comp| {
-            if comp.configuring {
-                return Err(FmuError::IllegalCall {
-                    function: F,
-                    phase: "configurationMode",
-                });
-            }
-            comp.configuring = true;
-            Ok(())
-        })
-    }
+    unsafe { configuration_mode(instance, "fmi3EnterConfigurationMode", true) }
 }
 
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi3ExitConfigurationMode(instance: fmi3Instance) -> fmi3Status {
-    const F: &str = "fmi3ExitConfigurationMode";
     // SAFETY: FMI 3.0 contract (module docs).
+    unsafe { configuration_mode(instance, "fmi3ExitConfigurationMode", false) }
+}
+
+/// Enters (`enter`) or leaves configuration mode, a sub-state of
+/// instantiated.
+///
+/// # Safety
+/// As for [`call`].
+unsafe fn configuration_mode(
+    instance: fmi3Instance,
+    function: &'static str,
+    enter: bool,
+) -> fmi3Status {
+    // SAFETY: forwarded contract for `instance`.
     unsafe {
-        call(instance, F, allowed::ENTER_INITIALIZATION_MODE, |comp| {
-            if !comp.configuring {
-                return Err(FmuError::IllegalCall {
-                    function: F,
-                    phase: "instantiated",
-                });
-            }
-            comp.configuring = false;
-            Ok(())
-        })
+        call(
+            instance,
+            function,
+            allowed::ENTER_INITIALIZATION_MODE,
+            |comp| {
+                if comp.configuring == enter {
+                    let phase = if enter {
+                        "configurationMode"
+                    } else {
+                        "instantiated"
+                    };
+                    return Err(FmuError::IllegalCall { function, phase });
+                }
+                comp.configuring = enter;
+                Ok(())
+            },
+        )
     }
 }
 

@@ -399,6 +399,9 @@ def test_array_counts_types_and_bounds_are_checked(slave3):
 
 def test_configuration_mode_sets_structural_parameters_only(slave3):
     s = slave3()
+    expect_error(s, s.fmu.exitConfigurationMode,
+                 "fmi3ExitConfigurationMode is not allowed in state instantiated")
+    s.fmu.reset()
     s.fmu.enterConfigurationMode()
     s.set(vehicles=9)
     expect_error(s, lambda: s.set(sigma=0.1),
