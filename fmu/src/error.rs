@@ -211,7 +211,7 @@ impl fmt::Display for FmuError {
             Self::TooManySteps { end, needed, limit } => write!(
                 f,
                 "the step to time {} needs {} kernel steps: allowed is at most \
-                 max_kernel_steps = {limit} per fmi2DoStep (a parameter); take shorter \
+                 max_kernel_steps = {limit} per fmi2DoStep or fmi3DoStep (a parameter); take shorter \
                  communication steps or raise max_kernel_steps",
                 short(*end),
                 short(*needed)
@@ -226,7 +226,8 @@ impl fmt::Display for FmuError {
             ),
             Self::BeyondStopTime { end, stop } => write!(
                 f,
-                "the step would end at {}, beyond the stop time {} set in fmi2SetupExperiment",
+                "the step would end at {}, beyond the stop time {} given to fmi2SetupExperiment \
+                 or fmi3EnterInitializationMode",
                 short(*end),
                 short(*stop)
             ),
@@ -259,7 +260,7 @@ impl fmt::Display for FmuError {
             Self::BufferTooSmall { needed, given } => write!(
                 f,
                 "serialization buffer has {given} bytes: {needed} are needed \
-                 (fmi2SerializedFMUstateSize)"
+                 (fmi2SerializedFMUstateSize, fmi3SerializedFMUStateSize)"
             ),
             Self::UnknownCategory { name } => write!(
                 f,

@@ -291,7 +291,7 @@ impl Parameters {
         Ok(Sigma::table(&table)?)
     }
 
-    /// The most kernel steps one fmi2DoStep may take (`max_kernel_steps`).
+    /// The most kernel steps one fmi2DoStep or fmi3DoStep may take (`max_kernel_steps`).
     pub fn max_kernel_steps(&self) -> Result<u64, FmuError> {
         match self.count(Param::MaxSteps)? {
             0 => Err(FmuError::InvalidParameter {
@@ -668,7 +668,7 @@ impl Instance {
             }
             Causality::Parameter if self.phase == Phase::StepComplete => {
                 return Err(not_settable(
-                    "it is a fixed parameter and the FMU is initialized (fmi2Reset first)",
+                    "it is a fixed parameter and the FMU is initialized (reset it first)",
                 ));
             }
             Causality::Parameter | Causality::Input => {}

@@ -11,7 +11,7 @@ use crate::error::FmuError;
 /// A log category.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Category {
-    /// Why a call returned fmi2Error or fmi2Fatal.
+    /// Why a call returned an error or fatal status.
     StatusError,
     /// Every FMI call that succeeded (debug tracing).
     Calls,
@@ -32,7 +32,9 @@ impl Category {
     /// What the category holds.
     pub const fn description(self) -> &'static str {
         match self {
-            Self::StatusError => "why a call returned fmi2Error or fmi2Fatal (always reported)",
+            Self::StatusError => {
+                "why a call returned fmi2Error or fmi2Fatal (fmi3Error, fmi3Fatal); always reported"
+            }
             Self::Calls => "every FMI function call that succeeded",
         }
     }

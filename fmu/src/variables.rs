@@ -426,7 +426,7 @@ pub enum Param {
     RunIndex,
     /// First step of the metric window.
     WarmupSteps,
-    /// Most kernel steps one fmi2DoStep may take.
+    /// Most kernel steps one fmi2DoStep or fmi3DoStep may take.
     MaxSteps,
     /// Points of the sigma(v) table in use (0: the constant `sigma`).
     SigmaPoints,
@@ -914,8 +914,9 @@ fn build_table() -> Vec<Variable> {
             int,
             Value::Integer(DEFAULT_MAX_KERNEL_STEPS),
             None,
-            "most kernel steps one fmi2DoStep may take, >= 1: a longer communication step \
-             returns fmi2Error and changes nothing (bounds the work of one call)",
+            "most kernel steps one fmi2DoStep or fmi3DoStep may take, >= 1: a longer \
+             communication step returns an error status and changes nothing (bounds the work \
+             of one call)",
         ),
         parameter_variable(
             P::SigmaPoints,
