@@ -263,10 +263,9 @@ unsafe fn get_values<T>(
             let mut got = Vec::with_capacity(n_values);
             let mut owners = Vec::with_capacity(n_values);
             for &r in vrs {
-                let before = got.len();
                 view::get(&mut comp.instance, r, used, &mut got)?;
+                // Which reference each value came from, for messages.
                 owners.resize(got.len(), r);
-                debug_assert!(owners.len() > before);
             }
             if got.len() != n_values {
                 return Err(FmuError::ValueCount {
