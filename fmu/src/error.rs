@@ -139,6 +139,16 @@ pub enum FmuError {
         /// The name given.
         name: String,
     },
+    /// An FMI 3 get or set call whose `nValues` is not the number of values
+    /// its value references have.
+    ValueCount {
+        /// The FMI function.
+        function: &'static str,
+        /// `nValues` as given.
+        given: usize,
+        /// The number of values the value references have now.
+        needed: usize,
+    },
     /// The function is not supported by this FMU.
     Unsupported {
         /// The FMI function.
@@ -201,7 +211,7 @@ impl fmt::Display for FmuError {
             Self::TooManySteps { end, needed, limit } => write!(
                 f,
                 "the step to time {} needs {} kernel steps: allowed is at most \
-                 max_kernel_steps = {limit} per fmi2DoStep (a parameter); take shorter \
+                 max_kernel_steps = {limit} per fmi2DoStep or fmi3DoStep (a parameter); take shorter \
                  communication steps or raise max_kernel_steps",
                 short(*end),
                 short(*needed)
@@ -216,7 +226,8 @@ impl fmt::Display for FmuError {
             ),
             Self::BeyondStopTime { end, stop } => write!(
                 f,
-                "the step would end at {}, beyond the stop time {} set in fmi2SetupExperiment",
+                "the step would end at {}, beyond the stop time {} given to fmi2SetupExperiment \
+                 or fmi3EnterInitializationMode",
                 short(*end),
                 short(*stop)
             ),
@@ -249,7 +260,7 @@ impl fmt::Display for FmuError {
             Self::BufferTooSmall { needed, given } => write!(
                 f,
                 "serialization buffer has {given} bytes: {needed} are needed \
-                 (fmi2SerializedFMUstateSize)"
+                 (fmi2SerializedFMUstateSize, fmi3SerializedFMUStateSize)"
             ),
             Self::UnknownCategory { name } => write!(
                 f,
@@ -259,6 +270,15 @@ impl fmt::Display for FmuError {
                     .map(|c| c.name())
                     .collect::<Vec<_>>()
                     .join(", ")
+            ),
+            Self::ValueCount {
+                function,
+                given,
+                needed,
+            } => write!(
+                f,
+                "{function}: nValues = {given} is invalid: the value references have {needed} \
+                 values (an array has as many as the structural parameter vehicles)"
             ),
             Self::Unsupported { function, reason } => {
                 write!(f, "{function} is not supported: {reason}")

@@ -291,7 +291,7 @@ impl Parameters {
         Ok(Sigma::table(&table)?)
     }
 
-    /// The most kernel steps one fmi2DoStep may take (`max_kernel_steps`).
+    /// The most kernel steps one fmi2DoStep or fmi3DoStep may take (`max_kernel_steps`).
     pub fn max_kernel_steps(&self) -> Result<u64, FmuError> {
         match self.count(Param::MaxSteps)? {
             0 => Err(FmuError::InvalidParameter {
@@ -603,6 +603,14 @@ impl Instance {
         }
     }
 
+    /// The road and the number of simulated vehicles: the length of FMI 3's
+    /// per-vehicle arrays (the simulation is built from the parameters in
+    /// initialization mode, as for any output).
+    pub fn dimensions(&mut self) -> Result<(Road, usize), FmuError> {
+        let sim = self.current_sim()?;
+        Ok((sim.road(), sim.vehicles()))
+    }
+
     /// `fmi2GetBoolean` on `guard` (the old Boolean): whether a guard is on.
     fn guard_as_boolean(&self, vr: u32, access: AccessType) -> Option<bool> {
         (access == AccessType::Boolean && vr == Param::Guard.index() as u32)
@@ -660,7 +668,7 @@ impl Instance {
             }
             Causality::Parameter if self.phase == Phase::StepComplete => {
                 return Err(not_settable(
-                    "it is a fixed parameter and the FMU is initialized (fmi2Reset first)",
+                    "it is a fixed parameter and the FMU is initialized (reset it first)",
                 ));
             }
             Causality::Parameter | Causality::Input => {}
@@ -792,6 +800,14 @@ fn read_output(sim: &FmuSim, output: Output) -> Value {
         Output::GuardFallbacks => Value::Integer(saturating_i32(m.guard_fallbacks())),
         Output::WaveSpeed => Value::Real(m.wave_speed().unwrap_or(f64::NAN)),
         Output::WaveSamples => Value::Integer(saturating_i32(m.wave_samples())),
+        Output::LeaderPosition | Output::LeaderSpeedNow => {
+            let open = matches!(sim.road(), Road::Open { .. });
+            let leader = match output {
+                Output::LeaderPosition => sim.leader_position(),
+                _ => sim.leader_speed(),
+            };
+            Value::Real(if open { leader } else { f64::NAN })
+        }
     }
 }
 
