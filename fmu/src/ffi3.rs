@@ -260,8 +260,13 @@ unsafe fn get_values<T>(
         call(instance, function, allowed::GET, |comp| {
             // SAFETY: the standard requires `nvr` value references.
             let vrs = slice(vr, nvr, "valueReferences")?;
-            let mut got = Vec::with_capacity(n_values);
-            let mut owners = Vec::with_capacity(n_values);
+            // `nValues` is the caller's claim, checked below: it bounds the
+            // allocation only up to what the references can have (a wrong
+            // huge count must be an error, not a capacity-overflow panic
+            // or an aborting allocation).
+            let room = n_values.min(vrs.len().saturating_mul(crate::variables::CAPACITY));
+            let mut got = Vec::with_capacity(room);
+            let mut owners = Vec::with_capacity(room);
             for &r in vrs {
                 view::get(&mut comp.instance, r, used, &mut got)?;
                 // Which reference each value came from, for messages.
@@ -1072,3 +1077,62 @@ const _: () = {
     let _: fmi3InstantiateModelExchangeTYPE = Some(fmi3InstantiateModelExchange);
     let _: fmi3InstantiateScheduledExecutionTYPE = Some(fmi3InstantiateScheduledExecution);
 };
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::variables::{VehicleQuantity, vehicle_vr};
+
+    /// A fresh instance through fmi3InstantiateCoSimulation (no logger).
+    fn instantiate() -> fmi3Instance {
+        let token = CString::new(description::instantiation_token()).unwrap();
+        // SAFETY: valid strings; the callbacks are None.
+        let instance = unsafe {
+            fmi3InstantiateCoSimulation(
+                c"test".as_ptr(),
+                token.as_ptr(),
+                std::ptr::null(),
+                false,
+                false,
+                false,
+                false,
+                std::ptr::null(),
+                0,
+                null_mut(),
+                None,
+                None,
+            )
+        };
+        assert!(!instance.is_null());
+        instance
+    }
+
+    fn phase(instance: fmi3Instance) -> &'static str {
+        // SAFETY: a live instance from `instantiate`, used by this thread only.
+        unsafe { &*instance.cast::<Component>() }
+            .instance
+            .phase()
+            .name()
+    }
+
+    const OK: fmi3Status = fmi3Status_fmi3OK;
+
+    #[test]
+    fn a_huge_n_values_is_an_error_not_a_panic() {
+        let instance = instantiate();
+        let speed = vehicle_vr(VehicleQuantity::Speed, 0);
+        let mut x = [0.0; 4];
+        // SAFETY: a live instance; the FMU must refuse the count before it
+        // touches `values` (it has 100 values to give, not usize::MAX).
+        unsafe {
+            assert_eq!(
+                fmi3EnterInitializationMode(instance, false, 0.0, 0.0, false, 0.0),
+                OK
+            );
+            let status = fmi3GetFloat64(instance, &speed, 1, x.as_mut_ptr(), usize::MAX);
+            assert_eq!(status, ERROR);
+            assert_eq!(phase(instance), "error");
+            fmi3FreeInstance(instance);
+        }
+    }
+}
