@@ -44,6 +44,13 @@ pub enum FmuError {
         /// Why not.
         reason: &'static str,
     },
+    /// The variable may not be read now (FMI 3's configuration mode).
+    NotReadable {
+        /// The variable.
+        name: String,
+        /// Why not.
+        reason: &'static str,
+    },
     /// A parameter value that no configuration allows.
     InvalidParameter {
         /// The variable.
@@ -178,6 +185,7 @@ impl fmt::Display for FmuError {
                 "{name} is a {declared} variable: it cannot be accessed as {used}"
             ),
             Self::NotSettable { name, reason } => write!(f, "{name} cannot be set: {reason}"),
+            Self::NotReadable { name, reason } => write!(f, "{name} cannot be read: {reason}"),
             Self::InvalidParameter {
                 name,
                 value,

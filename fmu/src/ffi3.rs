@@ -257,7 +257,12 @@ unsafe fn get_values<T>(
 ) -> fmi3Status {
     // SAFETY: forwarded contract for `instance`.
     unsafe {
-        call(instance, function, allowed::GET, |comp| {
+        call(instance, function, allowed::GET_FMI3, |comp| {
+            // In instantiated, only configuration mode reads (parameters).
+            let configuring = comp.configuring;
+            if !configuring {
+                comp.instance.check_phase(function, allowed::GET)?;
+            }
             // SAFETY: the standard requires `nvr` value references.
             let vrs = slice(vr, nvr, "valueReferences")?;
             // `nValues` is the caller's claim, checked below: it bounds the
@@ -268,6 +273,9 @@ unsafe fn get_values<T>(
             let mut got = Vec::with_capacity(room);
             let mut owners = Vec::with_capacity(room);
             for &r in vrs {
+                if configuring {
+                    view::readable_configuring(r, used)?;
+                }
                 view::get(&mut comp.instance, r, used, &mut got)?;
                 // Which reference each value came from, for messages.
                 owners.resize(got.len(), r);
@@ -1081,7 +1089,7 @@ const _: () = {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::variables::{VehicleQuantity, vehicle_vr};
+    use crate::variables::{Param, VehicleQuantity, vehicle_vr};
 
     /// A fresh instance through fmi3InstantiateCoSimulation (no logger).
     fn instantiate() -> fmi3Instance {
@@ -1116,6 +1124,43 @@ mod tests {
     }
 
     const OK: fmi3Status = fmi3Status_fmi3OK;
+
+    #[test]
+    fn the_structural_parameter_can_be_read_in_configuration_mode() {
+        let instance = instantiate();
+        let vehicles = Param::Vehicles.index() as u32;
+        let mut n: u64 = 0;
+        // SAFETY: a live instance; one value reference, room for one value.
+        unsafe {
+            assert_eq!(fmi3EnterConfigurationMode(instance), OK);
+            assert_eq!(fmi3SetUInt64(instance, &vehicles, 1, &9, 1), OK);
+            assert_eq!(fmi3GetUInt64(instance, &vehicles, 1, &mut n, 1), OK);
+            assert_eq!(n, 9);
+            // Another parameter reads too; a computed variable has no value
+            // before initialization mode.
+            let sigma = Param::Sigma.index() as u32;
+            let mut x = [0.0; 9];
+            assert_eq!(fmi3GetFloat64(instance, &sigma, 1, x.as_mut_ptr(), 1), OK);
+            assert_eq!(x[0], 0.25);
+            let speed = vehicle_vr(VehicleQuantity::Speed, 0);
+            assert_eq!(
+                fmi3GetFloat64(instance, &speed, 1, x.as_mut_ptr(), 9),
+                ERROR
+            );
+            assert_eq!(phase(instance), "error");
+            assert_eq!(
+                view::readable_configuring(speed, Type3::Float64)
+                    .unwrap_err()
+                    .to_string(),
+                "speed cannot be read: only parameters can be read in configuration mode (the \
+                 FMU computes it from initialization mode on)"
+            );
+            assert_eq!(fmi3Reset(instance), OK);
+            // Outside configuration mode, instantiated still reads nothing.
+            assert_eq!(fmi3GetUInt64(instance, &vehicles, 1, &mut n, 1), ERROR);
+            fmi3FreeInstance(instance);
+        }
+    }
 
     #[test]
     fn a_huge_n_values_is_an_error_not_a_panic() {

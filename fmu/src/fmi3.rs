@@ -227,6 +227,21 @@ pub fn value_count(instance: &mut Instance, vr: u32, used: Type3) -> Result<usiz
     }
 }
 
+/// Refuses reading `vr` in configuration mode unless it is a parameter
+/// (what was set, or its start): the FMU computes everything else from
+/// initialization mode on.
+pub fn readable_configuring(vr: u32, used: Type3) -> Result<(), FmuError> {
+    let var = lookup(vr, used)?;
+    match var.variable {
+        Some(v) if matches!(v.binding, Binding::Parameter(_)) => Ok(()),
+        _ => Err(FmuError::NotReadable {
+            name: var.name.clone(),
+            reason: "only parameters can be read in configuration mode (the FMU computes it \
+                     from initialization mode on)",
+        }),
+    }
+}
+
 /// Whether `vr` is a structural parameter (settable in configuration mode).
 pub fn is_structural(vr: u32) -> bool {
     vr == Param::Vehicles.index() as u32

@@ -146,6 +146,9 @@ pub mod allowed {
         P::Terminated,
         P::Error,
     ]);
+    /// The FMI 3 getters: [`GET`] and FMI 3's configuration mode, a
+    /// sub-state of instantiated (`ffi3` refuses instantiated outside it).
+    pub const GET_FMI3: u8 = GET | mask(&[P::Instantiated]);
     /// fmi2SetReal, fmi2SetInteger, fmi2SetBoolean, fmi2SetString (the
     /// variable's causality and variability are checked as well).
     pub const SET: u8 = mask(&[P::Instantiated, P::InitializationMode, P::StepComplete]);
