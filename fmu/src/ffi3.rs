@@ -31,7 +31,7 @@ use crate::description;
 use crate::error::FmuError;
 use crate::ffi::{self, Component, Logger, call, log_to, out, slice, slice_mut, text, unsupported};
 use crate::fmi3::{self as view, Type3};
-use crate::instance::allowed;
+use crate::instance::{Phase, allowed};
 use crate::logging::Category;
 use crate::variables::Value;
 use fmi_sys::fmi3::*;
@@ -702,7 +702,18 @@ pub unsafe extern "C" fn fmi3SetFMUState(
     FMUState: fmi3FMUState,
 ) -> fmi3Status {
     // SAFETY: FMI 3.0 contract (module docs).
-    unsafe { ffi::set_fmu_state(instance, "fmi3SetFMUState", FMUState) }
+    let status = unsafe { ffi::set_fmu_state(instance, "fmi3SetFMUState", FMUState) };
+    // The restored state is the FMU's whole state: one taken after
+    // initialization is out of configuration mode (an FMU state holds no
+    // configuration flag; configuration mode is a sub-state of instantiated).
+    // SAFETY: FMI 3.0 contract: a non-NULL `instance` is live and this
+    // thread's.
+    if let Some(comp) = unsafe { instance.cast::<Component>().as_mut() }
+        && comp.instance.phase() != Phase::Instantiated
+    {
+        comp.configuring = false;
+    }
+    status
 }
 
 #[unsafe(no_mangle)]
@@ -1158,6 +1169,51 @@ mod tests {
             assert_eq!(fmi3Reset(instance), OK);
             // Outside configuration mode, instantiated still reads nothing.
             assert_eq!(fmi3GetUInt64(instance, &vehicles, 1, &mut n, 1), ERROR);
+            fmi3FreeInstance(instance);
+        }
+    }
+
+    /// fmi3DoStep from `t` by 1.5 s: the status and the last successful time.
+    fn step(instance: fmi3Instance, t: f64) -> (fmi3Status, f64) {
+        let (mut event, mut stop, mut early, mut last) = (true, true, true, f64::NAN);
+        // SAFETY: a live instance; the out-arguments are live locals.
+        let status = unsafe {
+            fmi3DoStep(
+                instance, t, 1.5, false, &mut event, &mut stop, &mut early, &mut last,
+            )
+        };
+        assert!(!event && !stop && !early);
+        (status, last)
+    }
+
+    #[test]
+    fn a_state_from_step_mode_set_in_configuration_mode_leaves_it() {
+        let instance = instantiate();
+        let leader = crate::variables::LEADER_SPEED_VR;
+        let mut state: fmi3FMUState = null_mut();
+        // SAFETY: a live instance; every pointer is to a live local.
+        unsafe {
+            assert_eq!(
+                fmi3EnterInitializationMode(instance, false, 0.0, 0.0, false, 0.0),
+                OK
+            );
+            assert_eq!(fmi3ExitInitializationMode(instance), OK);
+            assert_eq!(step(instance, 0.0), (OK, 1.5));
+            assert_eq!(fmi3GetFMUState(instance, &mut state), OK);
+            assert_eq!(fmi3Reset(instance), OK);
+            assert_eq!(fmi3EnterConfigurationMode(instance), OK);
+            assert_eq!(fmi3SetFMUState(instance, state), OK);
+            assert_eq!(phase(instance), "stepComplete");
+            // Step mode: the input is settable and the FMU steps on.
+            assert_eq!(fmi3SetFloat64(instance, &leader, 1, &5.0, 1), OK);
+            assert_eq!(step(instance, 1.5), (OK, 3.0));
+            // A state from instantiated keeps configuration mode as it is.
+            assert_eq!(fmi3Reset(instance), OK);
+            assert_eq!(fmi3GetFMUState(instance, &mut state), OK);
+            assert_eq!(fmi3EnterConfigurationMode(instance), OK);
+            assert_eq!(fmi3SetFMUState(instance, state), OK);
+            assert_eq!(fmi3ExitConfigurationMode(instance), OK);
+            assert_eq!(fmi3FreeFMUState(instance, &mut state), OK);
             fmi3FreeInstance(instance);
         }
     }
