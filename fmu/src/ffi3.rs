@@ -1102,28 +1102,10 @@ mod tests {
     use super::*;
     use crate::variables::{Param, VehicleQuantity, vehicle_vr};
 
-    /// A fresh instance through fmi3InstantiateCoSimulation (no logger).
+    /// A fresh instance, as fmi3InstantiateCoSimulation makes it (no logger).
     fn instantiate() -> fmi3Instance {
-        let token = CString::new(description::instantiation_token()).unwrap();
-        // SAFETY: valid strings; the callbacks are None.
-        let instance = unsafe {
-            fmi3InstantiateCoSimulation(
-                c"test".as_ptr(),
-                token.as_ptr(),
-                std::ptr::null(),
-                false,
-                false,
-                false,
-                false,
-                std::ptr::null(),
-                0,
-                null_mut(),
-                None,
-                None,
-            )
-        };
-        assert!(!instance.is_null());
-        instance
+        let logger = Logger::Fmi3(None, null_mut());
+        Box::into_raw(Component::boxed(c"test".to_owned(), logger, false)).cast()
     }
 
     fn phase(instance: fmi3Instance) -> &'static str {
