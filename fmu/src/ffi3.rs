@@ -447,8 +447,7 @@ unsafe fn set_values<T: Copy>(
         call(instance, function, allowed::SET, |comp| {
             // SAFETY: the standard requires `nvr` value references and `nValues` values.
             let vrs = slice(vr, nvr, "valueReferences")?;
-            // SAFETY: as above.
-            let given = slice(values, n_values, "values")?;
+            // The count first: a wrong `nValues` must not size a slice.
             if n_values != nvr {
                 // An array among the references is refused as not settable.
                 for &r in vrs {
@@ -460,6 +459,8 @@ unsafe fn set_values<T: Copy>(
                     needed: nvr,
                 });
             }
+            // SAFETY: the standard requires `nValues` values, and it is `nvr`.
+            let given = slice(values, n_values, "values")?;
             let configuring = comp.configuring;
             for (&r, &v) in vrs.iter().zip(given) {
                 view::set(&mut comp.instance, r, used, convert(r, v)?, configuring)?;
@@ -1196,6 +1197,21 @@ mod tests {
             assert_eq!(fmi3SetFMUState(instance, state), OK);
             assert_eq!(fmi3ExitConfigurationMode(instance), OK);
             assert_eq!(fmi3FreeFMUState(instance, &mut state), OK);
+            fmi3FreeInstance(instance);
+        }
+    }
+
+    #[test]
+    fn a_setter_refuses_a_wrong_n_values_before_reading_values() {
+        let instance = instantiate();
+        let sigma = Param::Sigma.index() as u32;
+        let value = 0.5;
+        // SAFETY: a live instance; `values` holds one value, and the FMU must
+        // not make a slice of usize::MAX values of it (in a debug build that
+        // aborts the process; in any build it is undefined behaviour).
+        unsafe {
+            let status = fmi3SetFloat64(instance, &sigma, 1, &value, usize::MAX);
+            assert_eq!(status, ERROR);
             fmi3FreeInstance(instance);
         }
     }
