@@ -914,9 +914,12 @@ pub(crate) unsafe fn serialize_fmu_state(
                     given: size,
                 });
             }
-            // SAFETY: the standard requires `size` writable bytes at `serialized`.
-            let buffer = slice_mut(serialized, size, "serializedState")?;
-            buffer[..bytes.len()].copy_from_slice(&bytes);
+            // SAFETY: the standard requires `size` writable bytes at
+            // `serialized`, and `size` is at least the state's length: only
+            // those bytes are written (a `size` larger than the buffer is
+            // never made a slice of).
+            let buffer = slice_mut(serialized, bytes.len(), "serializedState")?;
+            buffer.copy_from_slice(&bytes);
             Ok(())
         })
     }

@@ -1217,6 +1217,26 @@ mod tests {
     }
 
     #[test]
+    fn serialize_writes_only_the_bytes_of_the_state() {
+        let instance = instantiate();
+        let mut state: fmi3FMUState = null_mut();
+        let mut size = 0;
+        // SAFETY: a live instance; `buffer` holds `size` bytes, and a larger
+        // `size` claimed must not make a slice beyond what the state needs
+        // (usize::MAX aborted a debug build).
+        unsafe {
+            assert_eq!(fmi3GetFMUState(instance, &mut state), OK);
+            assert_eq!(fmi3SerializedFMUStateSize(instance, state, &mut size), OK);
+            let mut buffer = vec![0u8; size];
+            let claimed = usize::MAX;
+            let status = fmi3SerializeFMUState(instance, state, buffer.as_mut_ptr(), claimed);
+            assert_eq!(status, OK);
+            assert_eq!(&buffer[..8], b"STOPGOfm");
+            fmi3FreeInstance(instance);
+        }
+    }
+
+    #[test]
     fn a_huge_n_values_is_an_error_not_a_panic() {
         let instance = instantiate();
         let speed = vehicle_vr(VehicleQuantity::Speed, 0);
