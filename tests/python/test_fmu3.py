@@ -414,6 +414,14 @@ def test_configuration_mode_sets_structural_parameters_only(slave3):
     s.fmu.reset()
     s.fmu.enterConfigurationMode()
     s.set(vehicles=9)
+    # Configuration mode reads parameters back, not what the FMU computes.
+    assert s.fmu.getUInt64([s.vr("vehicles")]) == [9]
+    assert s.get("sigma") == [0.25]
+    expect_error(s, lambda: s.get("speed", 9),
+                 "speed cannot be read: only parameters can be read in configuration mode")
+    s.fmu.reset()
+    s.fmu.enterConfigurationMode()
+    s.set(vehicles=9)
     s.fmu.exitConfigurationMode()
     s.fmu.enterInitializationMode()
     s.fmu.exitInitializationMode()
