@@ -9,7 +9,7 @@
 
 use fmi::schema::fmi3::{
     AbstractVariableTrait, ArrayableVariableTrait, Causality, Dimension, Fmi3ModelDescription,
-    Variability, Variable,
+    Initial, InitializableVariableTrait, Variability, Variable,
 };
 use fmi::schema::traits::FmiModelDescription;
 use stopgo_fmu::fmi3::{TIME_VR, Type3};
@@ -199,4 +199,41 @@ fn the_fmi3_documentation_says_what_differs() {
         assert!(html.contains(word), "{word}");
     }
     assert!(!stopgo_fmu::documentation_html().contains("<h2>FMI 3.0</h2>"));
+}
+
+/// FMI 3.0's rule for `InitialUnknown`, applied to the declared variables
+/// (not to the table the generator reads): every output and calculated
+/// parameter whose `initial` is approx or calculated, in declaration order,
+/// and nothing else (this FMU has no continuous states).
+#[test]
+fn the_initial_unknowns_are_those_the_standard_requires() {
+    let md = parsed();
+    let initial = |var: &Variable| match var {
+        Variable::Float64(v) => v.initial(),
+        Variable::Int32(v) => v.initial(),
+        Variable::UInt64(v) => v.initial(),
+        Variable::Boolean(v) => v.initial(),
+        Variable::String(v) => v.initial(),
+        other => panic!("a type the FMU has no variable of: {other:?}"),
+    };
+    let required: Vec<u32> = md
+        .model_variables
+        .variables
+        .iter()
+        .zip(md.model_variables.iter_abstract())
+        .filter(|(var, v)| {
+            matches!(
+                v.causality(),
+                Causality::Output | Causality::CalculatedParameter
+            ) && matches!(initial(var), Some(Initial::Approx | Initial::Calculated))
+        })
+        .map(|(_, v)| v.value_reference())
+        .collect();
+    let listed: Vec<u32> = md
+        .model_structure
+        .initial_unknowns()
+        .map(|u| u.value_reference)
+        .collect();
+    assert!(required.contains(&vehicle_vr(VehicleQuantity::Kind, 0)));
+    assert_eq!(listed, required);
 }
