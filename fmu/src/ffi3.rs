@@ -258,8 +258,9 @@ unsafe fn get_values<T>(
     // SAFETY: forwarded contract for `instance`.
     unsafe {
         call(instance, function, allowed::GET_FMI3, |comp| {
-            // In instantiated, only configuration mode reads (parameters).
-            let configuring = comp.configuring;
+            // In instantiated, only configuration mode reads (parameters);
+            // after an error there, the error state's reads apply.
+            let configuring = comp.configuring && comp.instance.phase() == Phase::Instantiated;
             if !configuring {
                 comp.instance.check_phase(function, allowed::GET)?;
             }
@@ -1142,6 +1143,8 @@ mod tests {
                 ERROR
             );
             assert_eq!(phase(instance), "error");
+            // The error state reads what it reads after any error.
+            assert_eq!(fmi3GetFloat64(instance, &speed, 1, x.as_mut_ptr(), 9), OK);
             assert_eq!(
                 view::readable_configuring(speed, Type3::Float64)
                     .unwrap_err()
