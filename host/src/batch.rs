@@ -1,11 +1,14 @@
 //! Monte Carlo batches: every (arm, run) of a plan, in parallel, keyed by
 //! run index and never by thread.
 //!
-//! Jobs go to a rayon pool of `--threads` workers; each job builds its own
-//! kernel `Sim` from (seed, run index), so what a run computes does not
-//! depend on which thread ran it or when. The worker that finishes a run
-//! appends it to the [`checkpoint`] file, advances the progress bar and files
-//! it by (arm, run), under one short lock. Reduction happens
+//! Jobs go to a rayon pool of `--threads` workers. A job is a *group* of up
+//! to [`LANES`] pending runs of one arm ([`lane_groups`]), stepped together
+//! in the lock-step kernel ([`simulate_group`]); each lane is seeded from
+//! (seed, run index) and is bit for bit the scalar `Sim` of its run, so
+//! what a run computes does not depend on which group, thread or time ran
+//! it. The worker that finishes a group appends its runs to the
+//! [`checkpoint`] file, advances the progress bar and files them by (arm,
+//! run), under one short lock. Reduction happens
 //! afterwards, in run-index order ([`reduce`]), so the outputs are
 //! bit-identical for any thread count and any completion order, and a
 //! resumed batch is bit-identical to an uninterrupted one.
@@ -21,8 +24,8 @@
 
 use crate::checkpoint::{Checkpoint, Header, Identity, Open, Shard};
 use crate::error::Interrupted;
-use crate::plan::{CAPACITY, Plan};
-use crate::simulate::{RunResult, simulate_in};
+use crate::plan::{CAPACITY, LANES, Plan};
+use crate::simulate::{RunResult, simulate_group, simulate_in};
 use crate::stats::{Estimate, TwoPass, t_quantile_975};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -61,6 +64,30 @@ pub struct BatchOptions<'a> {
     pub resume_hint: &'a str,
     /// Prefix of the progress bar.
     pub label: &'a str,
+    /// The kernel the runs are stepped in.
+    pub kernel: BatchKernel,
+}
+
+/// Which kernel a batch steps its runs in. Both give the same bits; the
+/// scalar one is the reference that the lock-step batches are tested
+/// against (`host/tests/batch.rs`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BatchKernel {
+    /// The lock-step kernel, up to [`LANES`] runs of one arm at a time.
+    #[default]
+    Lanes,
+    /// The scalar `Sim`, one run at a time.
+    Scalar,
+}
+
+impl BatchKernel {
+    /// Runs per job.
+    fn group_size(self) -> usize {
+        match self {
+            Self::Lanes => LANES,
+            Self::Scalar => 1,
+        }
+    }
 }
 
 impl Default for BatchOptions<'_> {
@@ -76,6 +103,7 @@ impl Default for BatchOptions<'_> {
             in_flight: None,
             resume_hint: "",
             label: "",
+            kernel: BatchKernel::Lanes,
         }
     }
 }
@@ -248,6 +276,7 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
         }
     };
     let pending: Vec<usize> = (0..total).filter(|&j| slots[j].is_none()).collect();
+    let groups = lane_groups(plan, first, &pending, opts.kernel.group_size());
     let longest = curve_len(plan);
 
     let bar = if opts.progress && std::io::stderr().is_terminal() {
@@ -287,35 +316,44 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
         f.store(true, Ordering::SeqCst);
     }
     pool.install(|| {
-        // Each worker (each rayon split) reuses one boxed `Sim`.
-        pending.par_iter().for_each_init(
-            || None,
-            |sim, &job| {
+        // Each worker (each rayon split) reuses one boxed kernel.
+        groups.par_iter().for_each_init(
+            || (None, None),
+            |(lanes, sim), group| {
                 if stopping() {
                     return;
                 }
-                let (arm, run) = unit_of(plan, first + job as u64);
-                let result = simulate_in(sim, plan, arm, run, |_| {});
+                let unit = |job: usize| unit_of(plan, first + job as u64);
+                let arm = unit(group[0]).0;
+                let runs: Vec<u64> = group.iter().map(|&job| unit(job).1).collect();
+                let results = match opts.kernel {
+                    BatchKernel::Lanes => simulate_group(lanes, plan, arm, &runs),
+                    BatchKernel::Scalar => {
+                        simulate_in(sim, plan, arm, runs[0], |_| {}).map(|r| vec![r])
+                    }
+                };
                 let mut guard = collector.lock().unwrap_or_else(PoisonError::into_inner);
                 let c = &mut *guard;
-                let filed = result.and_then(|r| {
-                    if let Some(ck) = c.checkpoint.as_mut() {
-                        if r.curve.len() < longest {
-                            let mut padded = r.clone();
-                            padded.curve.resize(longest, f64::NAN);
-                            ck.append(arm as u32, run, &padded)?;
-                        } else {
-                            ck.append(arm as u32, run, &r)?;
+                let filed = results.and_then(|results| {
+                    for ((&job, &run), r) in group.iter().zip(&runs).zip(results) {
+                        if let Some(ck) = c.checkpoint.as_mut() {
+                            if r.curve.len() < longest {
+                                let mut padded = r.clone();
+                                padded.curve.resize(longest, f64::NAN);
+                                ck.append(arm as u32, run, &padded)?;
+                            } else {
+                                ck.append(arm as u32, run, &r)?;
+                            }
                         }
+                        c.slots[job] = Some(r);
                     }
-                    c.slots[job] = Some(r);
                     Ok(())
                 });
                 if let Err(e) = filed {
                     stop.store(true, Ordering::Relaxed);
                     c.failure.get_or_insert(e);
                 }
-                bar.inc(1);
+                bar.inc(group.len() as u64);
             },
         );
     });
@@ -354,6 +392,27 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
         elapsed: start.elapsed(),
         checkpoint,
     })
+}
+
+/// The jobs of a batch: the `pending` units (indices from unit `first`)
+/// in groups of up to `size` runs of one arm, in run order, each arm's
+/// last group partial when its pending runs are not a multiple of `size`.
+/// Groups are ordered by their first unit, so that the batch's arms
+/// advance together (as the run-major units do) and an interrupted batch
+/// has about as many runs of each arm checkpointed.
+pub fn lane_groups(plan: &Plan, first: u64, pending: &[usize], size: usize) -> Vec<Vec<usize>> {
+    let mut open: Vec<Vec<usize>> = vec![Vec::new(); plan.arms.len()];
+    let mut groups = Vec::with_capacity(pending.len().div_ceil(size) + open.len());
+    for &job in pending {
+        let (arm, _) = unit_of(plan, first + job as u64);
+        open[arm].push(job);
+        if open[arm].len() >= size {
+            groups.push(std::mem::take(&mut open[arm]));
+        }
+    }
+    groups.extend(open.into_iter().filter(|g| !g.is_empty()));
+    groups.sort_by_key(|g| g[0]);
+    groups
 }
 
 /// One arm's Monte Carlo estimates.

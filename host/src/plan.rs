@@ -35,8 +35,14 @@ use stopgo_kernel::{
 
 /// Vehicle capacity of the host's kernel instances.
 pub const CAPACITY: usize = 2048;
-/// The kernel simulation type the host runs.
+/// The kernel simulation type the host runs one run at a time in
+/// (`stopgo run`, the single runs of `stopgo paper`).
 pub type HostSim = stopgo_kernel::Sim<CAPACITY>;
+/// Runs that a Monte Carlo batch steps together in one [`HostLanes`].
+pub const LANES: usize = 8;
+/// The lock-step kernel type that the host's Monte Carlo batches run in,
+/// [`LANES`] runs of one arm at a time, each bit for bit its [`HostSim`].
+pub type HostLanes = stopgo_kernel::Lanes<CAPACITY, LANES>;
 /// Most Monte Carlo runs per arm.
 pub const MAX_RUNS: u64 = 1_000_000;
 /// Most steps of one run (`horizon / time_gap`).

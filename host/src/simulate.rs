@@ -1,14 +1,20 @@
 //! One run of one arm: the kernel stepped for the plan's horizon, and what
 //! the host keeps of it.
 //!
-//! This is the only place the host drives [`Sim`](stopgo_kernel::Sim): a
-//! batch calls [`simulate`] once per (arm, run), `stopgo run` calls it with
-//! an observer that records trajectories. Both go through the same code, so
-//! `stopgo run --run-index K` is exactly run K of the batch.
+//! This is the only place the host drives the kernel. `stopgo run` (and
+//! the single runs of `stopgo paper`) calls [`simulate`] with an observer
+//! that records trajectories, through the scalar [`Sim`](stopgo_kernel::Sim);
+//! a Monte Carlo batch calls [`simulate_group`], which steps up to
+//! [`LANES`] runs of one arm together in the lock-step kernel
+//! ([`Lanes`](stopgo_kernel::Lanes)), whose every lane is bit for bit the
+//! `Sim` of its run. Both build a run's [`RunResult`] from its metric
+//! accumulators and curve in one place ([`run_result`]), so `stopgo run
+//! --run-index K` is exactly run K of the batch (a test checks it byte for
+//! byte through the outputs).
 
-use crate::plan::{HostSim, Plan};
+use crate::plan::{CAPACITY, HostLanes, HostSim, LANES, Plan};
 use anyhow::{Context, Result};
-use stopgo_kernel::VehicleKind;
+use stopgo_kernel::{Metrics, VehicleKind};
 
 /// What one run contributes to a batch.
 #[derive(Clone, Debug, PartialEq)]
@@ -104,7 +110,7 @@ pub fn simulate_in<F: FnMut(&HostSim)>(
             .context("setting leader_speed")?;
     }
     observe(sim);
-    let curve = if plan.is_ring() {
+    if plan.is_ring() {
         let mut spread = Vec::with_capacity(setting.steps as usize + 1);
         spread.push(sim.speed_spread());
         for _ in 0..setting.steps {
@@ -112,19 +118,102 @@ pub fn simulate_in<F: FnMut(&HostSim)>(
             observe(sim);
             spread.push(sim.speed_spread());
         }
-        spread
+        Ok(run_result(sim.metrics(), spread))
     } else {
         for _ in 0..setting.steps {
             sim.step();
             observe(sim);
         }
         let m = sim.metrics();
-        (0..setting.vehicles)
-            .map(|slot| m.speed_std(slot))
-            .collect()
+        Ok(run_result(m, follower_stds(m, setting.vehicles)))
+    }
+}
+
+/// Runs `runs` (1 to [`LANES`] run indices) of `arm` together in the
+/// lock-step kernel: one [`RunResult`] per run, in the order of `runs`,
+/// each bit for bit what [`simulate`] gives for that run (the lanes are
+/// bit-identical to `Sim`, and the curve and result are built as there).
+///
+/// `slot` holds a boxed group from an earlier call (or `None`), which the
+/// kernel re-initialises in place with
+/// [`Lanes::reset`](stopgo_kernel::Lanes::reset): at [`CAPACITY`] vehicles
+/// and [`LANES`] lanes it is about 1.5 MB, built once per batch worker.
+/// Never inlined, for the same reason as [`simulate_in`].
+#[inline(never)]
+pub fn simulate_group(
+    slot: &mut Option<Box<HostLanes>>,
+    plan: &Plan,
+    arm: usize,
+    runs: &[u64],
+) -> Result<Vec<RunResult>> {
+    let config = plan.config(arm);
+    let setting = plan.setting(arm);
+    let context = || {
+        let first = runs.first().copied().unwrap_or_default();
+        format!("building run {first} of arm {arm}")
     };
-    let m = sim.metrics();
-    Ok(RunResult {
+    let lanes = match slot {
+        Some(lanes) => {
+            lanes
+                .reset(&config, plan.seed, runs)
+                .with_context(context)?;
+            lanes
+        }
+        None => slot.insert(Box::new(
+            HostLanes::new(&config, plan.seed, runs).with_context(context)?,
+        )),
+    };
+    if let Some(speed) = setting.leader_speed {
+        lanes
+            .set_leader_speed(speed)
+            .context("setting leader_speed")?;
+    }
+    let active = lanes.active();
+    let curves: Vec<Vec<f64>> = if plan.is_ring() {
+        let mut spreads: Vec<Vec<f64>> = (0..active)
+            .map(|_| Vec::with_capacity(setting.steps as usize + 1))
+            .collect();
+        let mut push = |values: [f64; LANES]| {
+            for (curve, v) in spreads.iter_mut().zip(values) {
+                curve.push(v);
+            }
+        };
+        push(lanes.speed_spreads());
+        for _ in 0..setting.steps {
+            lanes.step();
+            push(lanes.speed_spreads());
+        }
+        spreads
+    } else {
+        lanes.run(setting.steps);
+        vec![Vec::new(); active]
+    };
+    let results = curves
+        .into_iter()
+        .enumerate()
+        .map(|(j, curve)| {
+            let lane = lanes.lane(j).context("a lane of the group")?;
+            let m = lane.metrics();
+            let curve = if plan.is_ring() {
+                curve
+            } else {
+                follower_stds(&m, setting.vehicles)
+            };
+            Ok(run_result(&m, curve))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(results)
+}
+
+/// The open road's curve: each follower's speed standard deviation over
+/// the window.
+fn follower_stds(m: &Metrics<CAPACITY>, vehicles: usize) -> Vec<f64> {
+    (0..vehicles).map(|slot| m.speed_std(slot)).collect()
+}
+
+/// What a run keeps: its metrics' totals and its curve.
+fn run_result(m: &Metrics<CAPACITY>, curve: Vec<f64>) -> RunResult {
+    RunResult {
         min_spacing: m.min_spacing(),
         guard_activations: m.guard_activations(),
         overlaps: m.overlaps(),
@@ -132,7 +221,7 @@ pub fn simulate_in<F: FnMut(&HostSim)>(
         guard_fallbacks: m.guard_fallbacks(),
         wave_speed: m.wave_speed(),
         curve,
-    })
+    }
 }
 
 /// Every vehicle's position and speed at every step of one run.

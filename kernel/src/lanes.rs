@@ -45,7 +45,8 @@ use crate::metrics::Metrics;
 use crate::noise::{Stream, stream_rng, ziggurat_fast, ziggurat_slow};
 use crate::placement::place;
 use crate::sim::{
-    OVERLAP_TOLERANCE, desired_spacing, group_spacing, mean_spacing, unguarded_speed,
+    OVERLAP_TOLERANCE, checked_leader_speed, desired_spacing, group_spacing, mean_spacing,
+    unguarded_speed,
 };
 use crate::wave::{Front, FrontThresholds, NO_FRONT, crosses_front, front_fraction, pair};
 use rand_core::SeedableRng;
@@ -283,6 +284,19 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
             self.group_size[j] = group;
             self.any_coupled |= coupled > 0;
         }
+    }
+
+    /// Sets the open-road leader's speed for the following steps, in every
+    /// lane, as [`Sim::set_leader_speed`](crate::Sim::set_leader_speed) does
+    /// (the same checks and errors).
+    pub fn set_leader_speed(&mut self, speed: f64) -> Result<(), ConfigError> {
+        self.leader_speed = checked_leader_speed(self.road, speed)?;
+        Ok(())
+    }
+
+    /// The open road's leader speed, m/s (the same in every lane).
+    pub fn leader_speed(&self) -> f64 {
+        self.leader_speed
     }
 
     /// Advances every lane by one step, exactly as [`Sim::step`](crate::Sim::step)

@@ -227,13 +227,7 @@ impl<const CAP: usize> Sim<CAP> {
 
     /// Sets the open-road leader's speed for the following steps.
     pub fn set_leader_speed(&mut self, speed: f64) -> Result<(), ConfigError> {
-        if let Road::Ring { .. } = self.road {
-            return Err(ConfigError::OpenRoadOnly {
-                field: crate::error::Field::LeaderSpeed,
-            });
-        }
-        check_leader_speed(speed)?;
-        self.leader_speed = speed;
+        self.leader_speed = checked_leader_speed(self.road, speed)?;
         Ok(())
     }
 
@@ -462,6 +456,19 @@ pub(crate) struct StepCounts {
     pub(crate) guard_fallbacks: u64,
     /// Slots that ended stopped.
     pub(crate) stopped: u64,
+}
+
+/// `speed` as the open road's exogenous leader speed, checked
+/// ([`check_leader_speed`]); an error on the ring, which has no leader.
+/// Shared by [`Sim::set_leader_speed`] and the lock-step kernel's.
+pub(crate) fn checked_leader_speed(road: Road, speed: f64) -> Result<f64, ConfigError> {
+    if let Road::Ring { .. } = road {
+        return Err(ConfigError::OpenRoadOnly {
+            field: crate::error::Field::LeaderSpeed,
+        });
+    }
+    check_leader_speed(speed)?;
+    Ok(speed)
 }
 
 /// The unguarded new speed of one vehicle (docs/model.md §2): `min(u0,

@@ -68,12 +68,30 @@ fn bits(values: impl Iterator<Item = f64>) -> Vec<u64> {
 /// Steps a group of `runs` and each run's `Sim` side by side, comparing
 /// every state and, at the end, every metric.
 fn check_group<const L: usize>(config: &Config<'_>, runs: &[u64], coverage: &mut Coverage) {
-    let what = format!("{config:?} runs {runs:?} L={L}");
+    check_group_led::<L>(config, runs, None, coverage);
+}
+
+/// [`check_group`] with the open road's leader set to `leader_speed` in
+/// the group and in every `Sim`.
+fn check_group_led<const L: usize>(
+    config: &Config<'_>,
+    runs: &[u64],
+    leader_speed: Option<f64>,
+    coverage: &mut Coverage,
+) {
+    let what = format!("{config:?} runs {runs:?} L={L} leader {leader_speed:?}");
     let mut lanes = Box::new(Lanes::<CAP, L>::new(config, SEED, runs).unwrap());
     let mut sims: Vec<Sim<CAP>> = runs
         .iter()
         .map(|&r| Sim::new(config, SEED, r).unwrap())
         .collect();
+    if let Some(speed) = leader_speed {
+        lanes.set_leader_speed(speed).unwrap();
+        for sim in &mut sims {
+            sim.set_leader_speed(speed).unwrap();
+        }
+        assert_eq!(lanes.leader_speed().to_bits(), speed.to_bits());
+    }
     assert_eq!(lanes.active(), runs.len());
     for j in runs.len()..L {
         assert!(lanes.lane(j).is_none(), "unused lane {j} readable: {what}");
@@ -209,6 +227,36 @@ fn exact_guard_fallbacks_match_sim() {
     check_group::<8>(&config, &runs, &mut coverage);
     check_group::<4>(&config, &runs[..3], &mut coverage);
     assert!(coverage.fallbacks > 0, "no fallback was compared");
+}
+
+/// The open road with its leader slowed to 6 m/s (and stopped): the
+/// followers brake behind it, lane by lane as in `Sim`.
+#[test]
+fn a_leader_speed_set_on_the_group_matches_sim() {
+    let mut coverage = Coverage::default();
+    for kind in [VehicleKind::Hv, VehicleKind::Mav, VehicleKind::Fcv] {
+        for guard in GuardMode::ALL {
+            let config = config(kind, false, guard, false);
+            check_group_led::<4>(&config, &[5, 6, 7], Some(6.0), &mut coverage);
+            check_group_led::<8>(&config, &[9], Some(0.0), &mut coverage);
+        }
+    }
+    assert!(coverage.stopped > 0, "no vehicle stopped behind the leader");
+}
+
+/// The leader speed is checked as `Sim` checks it, with the same errors.
+#[test]
+fn a_leader_speed_is_checked_as_in_sim() {
+    let open = config(VehicleKind::Hv, false, GuardMode::Exact, false);
+    let ring = config(VehicleKind::Hv, true, GuardMode::Exact, false);
+    for (config, speed) in [(&open, -1.0), (&open, f64::NAN), (&ring, 3.0)] {
+        let mut lanes = Lanes::<CAP, 4>::new(config, SEED, &[0]).unwrap();
+        let mut sim = Sim::<CAP>::new(config, SEED, 0).unwrap();
+        let (a, b) = (lanes.set_leader_speed(speed), sim.set_leader_speed(speed));
+        assert!(a.is_err(), "{speed} accepted on {:?}", config.road);
+        // Through the message: a NaN in the error is never equal to itself.
+        assert_eq!(a.unwrap_err().to_string(), b.unwrap_err().to_string());
+    }
 }
 
 #[test]
