@@ -7,19 +7,26 @@
 //! vehicles, and its own metric accumulators. Every per-vehicle quantity is
 //! stored as a structure of arrays, vehicle by lane (`[[f64; L]; CAP]`), so
 //! that each pass of the step is an inner loop over `L` independent lanes that
-//! the compiler turns into vector instructions: the xoshiro256++ generators,
-//! the ziggurat's fast path, the update formula and its clamps, the guard's
-//! caps and candidate test, the braking-front test and the metric
-//! accumulators. What is rare or serial runs per lane, only on the lanes that
-//! need it: the ziggurat's slow path (wedges and tail, about 1.5 % of draws),
-//! the exact guard's resolution (only on a lane with candidates), and the
-//! details of a braking front (only for a vehicle of a lane that crossed one).
+//! the compiler turns into vector instructions: the update formula and its
+//! clamps, the guard's caps and candidate test, the braking-front test and
+//! the metric accumulators. The normal draws come first, lane by lane: each
+//! lane's `n` draws of the step from its own generator through
+//! [`standard_normal`] itself, with the generator's state in registers and
+//! the ziggurat's slow path (wedges and tail, about 1.5 % of draws) a
+//! well-predicted branch. (Drawing a row of all lanes at once instead, with
+//! the xoshiro256++ words and the fast path as lane loops, took more
+//! instructions on baseline x86_64, which has no 64-bit vector rotate and no
+//! vector integer-to-double conversion, and sent 11 % of the rows of 8 lanes
+//! to a per-lane slow path.) What is serial runs per lane, only on the lanes
+//! that need it: the exact guard's resolution (only on a lane with
+//! candidates) and the details of a braking front (only for a vehicle of a
+//! lane that crossed one).
 //!
 //! **Bit-identity.** Lane `j` is bit-identical, state by state and in every
 //! metric, to `Sim::new(config, seed, runs[j])` stepped alone: both kernels
 //! call the same functions for the model (`sim::unguarded_speed`,
-//! `sim::desired_spacing`, the guard's tests and resolution, the sampler's
-//! fast and slow paths, the front test), and every accumulation runs in the
+//! `sim::desired_spacing`, the guard's tests and resolution, the sampler,
+//! the front test), and every accumulation runs in the
 //! same order per lane. The tests (`kernel/tests/lanes.rs`) check it for every
 //! kind, both roads, every guard mode, constant and tabulated sigma, and
 //! partial groups.
@@ -42,14 +49,13 @@ use crate::error::{ConfigError, Field};
 use crate::guard::{is_safe_alone, resolve_exact};
 use crate::math::{max, min};
 use crate::metrics::Metrics;
-use crate::noise::{Stream, stream_rng, ziggurat_fast, ziggurat_slow};
+use crate::noise::{Stream, standard_normal, stream_rng};
 use crate::placement::place;
 use crate::sim::{
     OVERLAP_TOLERANCE, checked_leader_speed, desired_spacing, group_spacing, mean_spacing,
     unguarded_speed,
 };
 use crate::wave::{Front, FrontThresholds, NO_FRONT, crosses_front, front_fraction, pair};
-use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 /// A lock-step group of 4 runs.
@@ -81,8 +87,8 @@ pub struct Lanes<const CAP: usize, const L: usize> {
     leader_speed: f64,
     group_spacing: [f64; L],
     mean_spacing: [f64; L],
-    /// The xoshiro256++ state words `s[0..4]` of each lane's noise stream.
-    rng: [[u64; L]; 4],
+    /// Each lane's noise stream.
+    noise: [Xoshiro256PlusPlus; L],
     /// Each lane's coupled slots (MAV, PC*, FC*), in slot order.
     coupled: [[usize; CAP]; L],
     coupled_len: [usize; L],
@@ -107,6 +113,7 @@ pub struct Lanes<const CAP: usize, const L: usize> {
     // Work space of one step (overwritten before it is read).
     desired: [[f64; L]; CAP],
     next_speed: [[f64; L]; CAP],
+    draws: [[f64; L]; CAP],
     column_spacing: [f64; CAP],
     column_speed: [f64; CAP],
 }
@@ -172,7 +179,7 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
             leader_speed: 0.0,
             group_spacing: [0.0; L],
             mean_spacing: [0.0; L],
-            rng: [[0; L]; 4],
+            noise: core::array::from_fn(|_| stream_rng(0, 0, Stream::Noise)),
             coupled: [[0; CAP]; L],
             coupled_len: [0; L],
             any_coupled: false,
@@ -193,6 +200,7 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
             wave_pairs: [0; L],
             desired: [[0.0; L]; CAP],
             next_speed: [[0.0; L]; CAP],
+            draws: [[0.0; L]; CAP],
             column_spacing: [0.0; CAP],
             column_speed: [0.0; CAP],
         }
@@ -223,10 +231,7 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
             for i in 0..n {
                 self.kinds[i][j] = column[i];
             }
-            let words = state_words(&stream_rng(seed, run, Stream::Noise));
-            for (word, state) in words.into_iter().zip(self.rng.iter_mut()) {
-                state[j] = word;
-            }
+            self.noise[j] = stream_rng(seed, run, Stream::Noise);
         }
         for i in 0..n {
             self.speed[i] = [speed0; L];
@@ -312,12 +317,23 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
         if self.any_coupled {
             self.fill_desired(ring);
         }
-        // Draws and unguarded speeds, vehicle by vehicle, all lanes at once.
+        // The draws: each lane's `n` normals from its own stream, in slot
+        // order, exactly as `Sim` draws them. Lane by lane, on a local copy
+        // of the generator, so that its state stays in registers and the
+        // ziggurat's rare slow path is a well-predicted branch of one lane
+        // (a row of 8 lanes has a slow draw in 11 % of rows).
+        for j in 0..L {
+            let mut rng = self.noise[j].clone();
+            for row in &mut self.draws[..n] {
+                row[j] = standard_normal(&mut rng);
+            }
+            self.noise[j] = rng;
+        }
+        // Unguarded speeds, vehicle by vehicle, all lanes at once.
         let mut candidates = [0u64; L];
         let mut activations = [0u64; L];
-        let mut rng = self.rng;
         for i in 0..n {
-            let xi = draw_row(&mut rng);
+            let xi = &self.draws[i];
             let desired = if self.any_coupled {
                 &self.desired[i]
             } else {
@@ -348,7 +364,6 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
                 }
             }
         }
-        self.rng = rng;
         // The exact guard's serial resolution, only on lanes with candidates.
         let leader = if ring { None } else { Some(self.leader_speed) };
         for j in 0..L {
@@ -709,111 +724,5 @@ impl<const CAP: usize, const L: usize> Lane<'_, CAP, L> {
         m.wave_dt = lanes.wave_dt[j];
         m.wave_pairs = lanes.wave_pairs[j];
         m
-    }
-}
-
-/// The state words of a generator (`state()` is their little-endian bytes).
-fn state_words(rng: &Xoshiro256PlusPlus) -> [u64; 4] {
-    let bytes = rng.state();
-    let mut words = [0u64; 4];
-    for (word, chunk) in words.iter_mut().zip(bytes.chunks_exact(8)) {
-        let mut le = [0u8; 8];
-        le.copy_from_slice(chunk);
-        *word = u64::from_le_bytes(le);
-    }
-    words
-}
-
-/// One xoshiro256++ output of every lane (the algorithm of
-/// `rand_xoshiro::Xoshiro256PlusPlus::next_u64`, on the lanes' state words;
-/// a test checks it against the crate).
-#[inline(always)]
-fn next_row<const L: usize>(state: &mut [[u64; L]; 4]) -> [u64; L] {
-    let [s0, s1, s2, s3] = state;
-    let mut out = [0u64; L];
-    for j in 0..L {
-        out[j] = s0[j]
-            .wrapping_add(s3[j])
-            .rotate_left(23)
-            .wrapping_add(s0[j]);
-        let t = s1[j] << 17;
-        s2[j] ^= s0[j];
-        s3[j] ^= s1[j];
-        s1[j] ^= s2[j];
-        s0[j] ^= s3[j];
-        s2[j] ^= t;
-        s3[j] = s3[j].rotate_left(45);
-    }
-    out
-}
-
-/// One standard normal draw of every lane: the ziggurat's fast path for all
-/// lanes together, then the slow path for each lane that missed it, through
-/// the lane's own generator.
-#[inline(always)]
-fn draw_row<const L: usize>(state: &mut [[u64; L]; 4]) -> [f64; L] {
-    let bits = next_row(state);
-    let mut value = [0.0; L];
-    let mut missed = [false; L];
-    let mut any_missed = false;
-    for j in 0..L {
-        let (x, accepted) = ziggurat_fast(bits[j]);
-        value[j] = x;
-        missed[j] = !accepted;
-        any_missed |= !accepted;
-    }
-    if any_missed {
-        slow_lanes(state, &bits, &missed, &mut value);
-    }
-    value
-}
-
-/// The slow path of the lanes `missed`, each through its own generator.
-#[cold]
-#[inline(never)]
-fn slow_lanes<const L: usize>(
-    state: &mut [[u64; L]; 4],
-    bits: &[u64; L],
-    missed: &[bool; L],
-    value: &mut [f64; L],
-) {
-    for j in 0..L {
-        if !missed[j] {
-            continue;
-        }
-        let mut seed = [0u8; 32];
-        for (k, chunk) in seed.chunks_exact_mut(8).enumerate() {
-            chunk.copy_from_slice(&state[k][j].to_le_bytes());
-        }
-        // A reachable state is never all zero, so from_seed takes it as is.
-        let mut rng = Xoshiro256PlusPlus::from_seed(seed);
-        value[j] = ziggurat_slow(&mut rng, bits[j]);
-        for (k, word) in state_words(&rng).into_iter().enumerate() {
-            state[k][j] = word;
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use rand_core::Rng;
-
-    #[test]
-    fn lane_generators_match_the_crate() {
-        let mut state = [[0u64; 4]; 4];
-        let mut reference: [Xoshiro256PlusPlus; 4] =
-            core::array::from_fn(|j| stream_rng(7, j as u64 * 1000, Stream::Noise));
-        for j in 0..4 {
-            for (k, word) in state_words(&reference[j]).into_iter().enumerate() {
-                state[k][j] = word;
-            }
-        }
-        for _ in 0..1000 {
-            let row = next_row(&mut state);
-            for j in 0..4 {
-                assert_eq!(row[j], reference[j].next_u64());
-            }
-        }
     }
 }

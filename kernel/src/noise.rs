@@ -88,21 +88,28 @@ pub(crate) fn unit_open_closed(bits: u64) -> f64 {
 }
 
 /// One standard normal draw (ziggurat; see the module docs).
+///
+/// The rare slow path runs on a copy of the generator, which is then
+/// copied back: the generator itself is never passed by reference out of
+/// the caller's loop, so that the compiler can keep its state in registers
+/// across a loop of draws (the same words are drawn either way).
 #[inline]
-pub fn standard_normal<R: Rng>(rng: &mut R) -> f64 {
+pub fn standard_normal<R: Rng + Clone>(rng: &mut R) -> f64 {
     let bits = rng.next_u64();
     let (value, accepted) = ziggurat_fast(bits);
     if accepted {
         value
     } else {
-        ziggurat_slow(rng, bits)
+        let mut copy = rng.clone();
+        let value = ziggurat_slow(&mut copy, bits);
+        *rng = copy;
+        value
     }
 }
 
 /// The ziggurat's fast path for one 64-bit draw: the signed value and
-/// whether it is accepted (it lies inside its layer's rectangle). Branch-free,
-/// so that the lock-step kernel ([`crate::lanes`]) evaluates it for all lanes
-/// at once; [`standard_normal`] and the lock-step kernel share it.
+/// whether it is accepted (it lies inside its layer's rectangle).
+/// Branch-free: the only branch of a draw is whether it is accepted.
 #[inline(always)]
 pub(crate) fn ziggurat_fast(bits: u64) -> (f64, bool) {
     let layer = (bits & 0xff) as usize;

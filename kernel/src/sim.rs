@@ -255,9 +255,12 @@ impl<const CAP: usize> Sim<CAP> {
         let n = self.position.len();
         let spacing = &self.spacing[..n];
         let draws = &mut self.scratch.draws[..n];
+        // On a local copy, so that the generator's state stays in registers.
+        let mut noise = self.noise.clone();
         for xi in draws.iter_mut() {
-            *xi = standard_normal(&mut self.noise);
+            *xi = standard_normal(&mut noise);
         }
+        self.noise = noise;
         let desired = &mut self.scratch.desired[..n];
         desired.copy_from_slice(spacing);
         for &slot in &self.coupled {
