@@ -1,11 +1,15 @@
 #!/usr/bin/env bash
 # Side-by-side throughput of stopgo and a straightforward NumPy implementation of the same model
 # (benches/numpy_newell.py) on the same ring workload, on one core, in one run; prints
-# vehicle-steps per second for each and the ratio stopgo / NumPy. Target: at least 5.
+# vehicle-steps per second for each and the ratio stopgo / NumPy. Target: at least 7.
 #
 #   bash benches/compare.sh              # from the repository root
 #   PYTHON=/path/to/python bash benches/compare.sh
 #   ROUNDS=5 RUNS=100 STEPS=2400 bash benches/compare.sh
+#   KERNEL=sim bash benches/compare.sh   # the scalar Sim instead of the lock-step kernel
+#
+# stopgo's side steps the lock-step kernel that `stopgo mc` runs (Lanes<256, 8>, 8 runs at a
+# time; KERNEL=lanes, the default) or the scalar Sim (KERNEL=sim), run after run.
 #
 # Workloads: ring of 200 vehicles on 6 km, 100 runs x 2400 steps (tau = 1.5 s, one hour), all HV
 # and 10 % MAV; each side also computes the ring metric (cross-vehicle speed std) every step.
@@ -17,6 +21,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON="${PYTHON:-.venv/bin/python}"
 ROUNDS="${ROUNDS:-3}"
+KERNEL="${KERNEL:-lanes}"
 RUNS="${RUNS:-100}"
 STEPS="${STEPS:-2400}"
 VEHICLES=200
@@ -58,12 +63,13 @@ max() { awk 'BEGIN { m = 0 } { if ($1 + 0 > m) m = $1 + 0 } END { printf "%.4e",
 SUMMARY=()
 for mav in 0 0.1; do
     common=(--runs "$RUNS" --vehicles "$VEHICLES" --length "$LENGTH" --steps "$STEPS" --mav "$mav")
+    kernel=(--kernel "$KERNEL")
     stopgo_rates=() stopgo_all_rates=() numpy_rates=()
-    echo "== ring $LENGTH m, $VEHICLES vehicles, MAV share $mav, $RUNS runs x $STEPS steps, $ROUNDS rounds"
+    echo "== ring $LENGTH m, $VEHICLES vehicles, MAV share $mav, $RUNS runs x $STEPS steps, $ROUNDS rounds, kernel $KERNEL"
     for round in $(seq "$ROUNDS"); do
-        line=$("${PIN[@]}" "$STOPGO" "${common[@]}" --repeat 1 --no-vehicle-metrics | tail -1)
+        line=$("${PIN[@]}" "$STOPGO" "${common[@]}" "${kernel[@]}" --repeat 1 --no-vehicle-metrics | tail -1)
         stopgo_rates+=("$(rate <<<"$line")"); stopgo_spread=$(spread <<<"$line")
-        line=$("${PIN[@]}" "$STOPGO" "${common[@]}" --repeat 1 | tail -1)
+        line=$("${PIN[@]}" "$STOPGO" "${common[@]}" "${kernel[@]}" --repeat 1 | tail -1)
         stopgo_all_rates+=("$(rate <<<"$line")")
         line=$("${NUMPY_ENV[@]}" "${PIN[@]}" "$PYTHON" benches/numpy_newell.py "${common[@]}" --repeat 1 --no-check | tail -1)
         numpy_rates+=("$(rate <<<"$line")"); numpy_spread=$(spread <<<"$line")
