@@ -1,12 +1,17 @@
 //! Monte Carlo batches: every (arm, run) of a plan, in parallel, keyed by
 //! run index and never by thread.
 //!
-//! Jobs go to a rayon pool of `--threads` workers. A job is a *group* of up
-//! to [`LANES`] pending runs of one arm ([`lane_groups`]), stepped together
-//! in the lock-step kernel ([`simulate_group`]); each lane is seeded from
-//! (seed, run index) and is bit for bit the scalar `Sim` of its run, so
-//! what a run computes does not depend on which group, thread or time ran
-//! it. The worker that finishes a group appends its runs to the
+//! Jobs go to a rayon pool of `--threads` workers. A job is either a full
+//! *group* of [`LANES`] pending runs of one arm, stepped together in the
+//! lock-step kernel ([`simulate_group`]), or a single run in the scalar
+//! `Sim` ([`simulate_in`]): the runs that do not fill a group, and enough
+//! groups split into single runs that every worker gets as many groups
+//! ([`lane_groups`]). A partial group would cost as much as a full one, a
+//! single run costs about one lane of a group, so the threads stay evenly
+//! loaded even for a batch of a few groups. Each lane and each run is
+//! seeded from (seed, run index), and each lane is bit for bit the `Sim` of
+//! its run, so what a run computes does not depend on which job, thread or
+//! time ran it. The worker that finishes a job appends its runs to the
 //! [`checkpoint`] file, advances the progress bar and files them by (arm,
 //! run), under one short lock. Reduction happens
 //! afterwards, in run-index order ([`reduce`]), so the outputs are
@@ -73,7 +78,8 @@ pub struct BatchOptions<'a> {
 /// against (`host/tests/batch.rs`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum BatchKernel {
-    /// The lock-step kernel, up to [`LANES`] runs of one arm at a time.
+    /// The lock-step kernel, [`LANES`] runs of one arm at a time (and the
+    /// scalar one for the runs that [`lane_groups`] leaves single).
     #[default]
     Lanes,
     /// The scalar `Sim`, one run at a time.
@@ -276,7 +282,13 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
         }
     };
     let pending: Vec<usize> = (0..total).filter(|&j| slots[j].is_none()).collect();
-    let groups = lane_groups(plan, first, &pending, opts.kernel.group_size());
+    let groups = lane_groups(
+        plan,
+        first,
+        &pending,
+        opts.kernel.group_size(),
+        opts.threads.max(1),
+    );
     let longest = curve_len(plan);
 
     let bar = if opts.progress && std::io::stderr().is_terminal() {
@@ -326,11 +338,9 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
                 let unit = |job: usize| unit_of(plan, first + job as u64);
                 let arm = unit(group[0]).0;
                 let runs: Vec<u64> = group.iter().map(|&job| unit(job).1).collect();
-                let results = match opts.kernel {
-                    BatchKernel::Lanes => simulate_group(lanes, plan, arm, &runs),
-                    BatchKernel::Scalar => {
-                        simulate_in(sim, plan, arm, runs[0], |_| {}).map(|r| vec![r])
-                    }
+                let results = match runs[..] {
+                    [run] => simulate_in(sim, plan, arm, run, |_| {}).map(|r| vec![r]),
+                    _ => simulate_group(lanes, plan, arm, &runs),
                 };
                 let mut guard = collector.lock().unwrap_or_else(PoisonError::into_inner);
                 let c = &mut *guard;
@@ -395,14 +405,23 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
 }
 
 /// The jobs of a batch: the `pending` units (indices from unit `first`)
-/// in groups of up to `size` runs of one arm, in run order, each arm's
-/// last group partial when its pending runs are not a multiple of `size`.
-/// Groups are ordered by their first unit, so that the batch's arms
-/// advance together (as the run-major units do) and an interrupted batch
-/// has about as many runs of each arm checkpointed.
-pub fn lane_groups(plan: &Plan, first: u64, pending: &[usize], size: usize) -> Vec<Vec<usize>> {
+/// as full groups of `size` runs of one arm, in run order, and single
+/// runs. Each arm's pending runs that do not fill a group are single, and
+/// so are the runs of the last `groups % threads` groups, so that the
+/// groups divide evenly among `threads` workers and the single runs, each
+/// about a lane's work, even out the rest. Jobs are ordered by their first
+/// unit, so that the batch's arms advance together (as the run-major units
+/// do) and an interrupted batch has about as many runs of each arm
+/// checkpointed.
+pub fn lane_groups(
+    plan: &Plan,
+    first: u64,
+    pending: &[usize],
+    size: usize,
+    threads: usize,
+) -> Vec<Vec<usize>> {
     let mut open: Vec<Vec<usize>> = vec![Vec::new(); plan.arms.len()];
-    let mut groups = Vec::with_capacity(pending.len().div_ceil(size) + open.len());
+    let mut groups = Vec::with_capacity(pending.len().div_ceil(size));
     for &job in pending {
         let (arm, _) = unit_of(plan, first + job as u64);
         open[arm].push(job);
@@ -410,7 +429,18 @@ pub fn lane_groups(plan: &Plan, first: u64, pending: &[usize], size: usize) -> V
             groups.push(std::mem::take(&mut open[arm]));
         }
     }
-    groups.extend(open.into_iter().filter(|g| !g.is_empty()));
+    let split = if size > 1 {
+        groups.len() % threads.max(1)
+    } else {
+        0
+    };
+    let singles = groups
+        .split_off(groups.len() - split)
+        .into_iter()
+        .chain(open)
+        .flatten()
+        .map(|job| vec![job]);
+    groups.extend(singles);
     groups.sort_by_key(|g| g[0]);
     groups
 }

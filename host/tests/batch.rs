@@ -70,7 +70,8 @@ fn many_workers_and_many_runs_give_the_same_bits() {
 /// The scenarios of the kernel comparison: both roads, every kind, every
 /// guard mode, a sigma(v) table, an open-road leader speed, a sweep whose
 /// arms' curves differ in length, and run counts that are not multiples of
-/// the lane count (so that every arm ends in a partial group).
+/// the lane count (so that every arm has full lock-step groups and runs
+/// left to the scalar kernel, and on 2 threads some groups split).
 const KERNEL_CASES: [&str; 6] = [
     "road = \"ring\"\nring_length = 400\nvehicles = 16\nkinds = [\"HV\", \"MAV\", \"PCV\", \"FCAV\"]\n\
      mpr = 0.25\nhorizon = 60\nwarmup = 15\nruns = 13\nsigma = 1.5\nseed = 4",
@@ -82,7 +83,7 @@ const KERNEL_CASES: [&str; 6] = [
      guard = [\"off\", \"conservative\"]\nsigma = 1.0",
     "road = \"ring\"\nring_length = 300\nvehicles = 12\nkind = \"PCV\"\nmpr = 0.25\n\
      horizon = [15, 30]\ngroup_aggregation = [\"mean\", \"min\"]\nwarmup = 0\nruns = 10\nseed = 9",
-    "road = \"ring\"\nring_length = 90\nvehicles = 3\nhorizon = 30\nwarmup = 0\nruns = 5\nsigma = 5.0",
+    "road = \"ring\"\nring_length = 90\nvehicles = 3\nhorizon = 30\nwarmup = 0\nruns = 21\nsigma = 5.0",
 ];
 
 /// What a batch writes from its results: `runs.csv` and `curves.csv`.
@@ -146,9 +147,10 @@ fn a_lock_step_batch_resumed_mid_group_writes_the_bytes_of_a_scalar_batch() {
         let header = checkpoint_header(&p, Shard::WHOLE).unwrap();
         let (mut ck, records) = Checkpoint::open(&path, &header, Open::Fresh).unwrap();
         assert!(records.is_empty());
-        // Runs 1, 2, 5 and 10.. of every arm are done; 0, 3, 4, 6..9 are not.
+        // Runs 2, 7, 12, ... of every arm are done: the first group of the
+        // rest is runs 0, 1, 3, 4, 5, 6, 8, 9.
         let mut saved = 0;
-        for run in (0..p.runs).filter(|r| [1, 2, 5].contains(r) || *r >= 10) {
+        for run in (0..p.runs).filter(|r| r % 5 == 2) {
             for arm in 0..p.arms.len() {
                 let mut r = reference.results[arm][run as usize].clone();
                 r.curve.resize(curve_len(&p), f64::NAN);
@@ -181,22 +183,36 @@ fn a_lock_step_batch_resumed_mid_group_writes_the_bytes_of_a_scalar_batch() {
     }
 }
 
-/// The jobs of a lock-step batch: groups of at most `LANES` runs of one
-/// arm, every pending unit exactly once, ordered by first unit.
+/// The jobs of a lock-step batch: full groups of `LANES` runs of one arm
+/// and single runs, every pending unit exactly once, ordered by first
+/// unit; the groups divide evenly among the threads, and only the runs
+/// that do not fill a group (or that balance the threads) are single.
 #[test]
 fn lane_groups_hold_each_pending_unit_once_within_one_arm() {
-    let p = plan(KERNEL_CASES[1]);
+    let p = plan(&KERNEL_CASES[1].replace("runs = 11", "runs = 40"));
     let arms = p.arms.len() as u64;
+    assert_eq!(arms, 3);
     let pending: Vec<usize> = (0..units(&p) as usize).filter(|u| u % 7 != 3).collect();
-    let groups = lane_groups(&p, 0, &pending, LANES);
-    let mut seen: Vec<usize> = groups.iter().flatten().copied().collect();
-    seen.sort_unstable();
-    assert_eq!(seen, pending);
-    for g in &groups {
-        assert!((1..=LANES).contains(&g.len()));
-        assert!(g.iter().all(|&u| u as u64 % arms == g[0] as u64 % arms));
-        assert!(g.windows(2).all(|w| w[0] < w[1]));
+    for threads in [1, 2, 3, 4] {
+        let groups = lane_groups(&p, 0, &pending, LANES, threads);
+        let mut seen: Vec<usize> = groups.iter().flatten().copied().collect();
+        seen.sort_unstable();
+        assert_eq!(seen, pending);
+        for g in &groups {
+            assert!(g.len() == LANES || g.len() == 1, "{g:?}");
+            assert!(g.iter().all(|&u| u as u64 % arms == g[0] as u64 % arms));
+            assert!(g.windows(2).all(|w| w[0] < w[1]));
+        }
+        assert!(groups.windows(2).all(|w| w[0][0] < w[1][0]));
+        let full = groups.iter().filter(|g| g.len() == LANES).count();
+        let single = groups.len() - full;
+        assert_eq!(full % threads, 0, "{threads} threads");
+        // Each arm has fewer than LANES single runs, plus those of fewer
+        // than `threads` split groups.
+        assert!(single < arms as usize * LANES + threads * LANES);
+        assert!(full > 0);
     }
-    assert!(groups.windows(2).all(|w| w[0][0] < w[1][0]));
-    assert!(groups.iter().any(|g| g.len() < LANES), "a partial group");
+    // The scalar kernel: every run single.
+    let groups = lane_groups(&p, 0, &pending, 1, 2);
+    assert_eq!(groups.len(), pending.len());
 }

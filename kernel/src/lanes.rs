@@ -394,6 +394,7 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
         self.steps += 1;
         self.vehicle_steps += n as u64;
         let thresholds = FrontThresholds::new(&p);
+        let step_start = (self.steps - 1) as f64;
         let mut stopped = [0u64; L];
         let mut first = [None; L];
         for i in 0..n {
@@ -411,7 +412,7 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
                 crossed |= u64::from(fires) << j;
             }
             if crossed != 0 {
-                self.record_fronts(i, crossed, &mut first, &thresholds);
+                self.record_fronts(i, crossed, step_start, &mut first, &thresholds);
             }
             self.speed[i] = self.next_speed[i];
         }
@@ -436,11 +437,12 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
 
     /// The fronts of slot `i` in the lanes `crossed`, paired with the
     /// leader's latest (the body of `Metrics::record_fronts` per lane).
-    #[inline(never)]
+    #[inline(always)]
     fn record_fronts(
         &mut self,
         i: usize,
         mut crossed: u64,
+        step_start: f64,
         first: &mut [Option<Front>; L],
         thresholds: &FrontThresholds,
     ) {
@@ -451,7 +453,8 @@ impl<const CAP: usize, const L: usize> Lanes<CAP, L> {
             crossed &= crossed - 1;
             let (before, after) = (self.speed[i][j], self.next_speed[i][j]);
             let fraction = front_fraction(thresholds, before, after);
-            let front = Front::at(self.steps, fraction, self.position[i][j], after, time_gap);
+            let position = self.position[i][j];
+            let front = Front::in_step(step_start, fraction, position, after, time_gap);
             if i == 0 {
                 first[j] = Some(front);
             } else if let Some((dx, dt)) = pair(self.front[i - 1][j], front, time_gap) {

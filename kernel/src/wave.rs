@@ -140,8 +140,28 @@ impl Front {
         speed_after: f64,
         time_gap: f64,
     ) -> Self {
+        Self::in_step(
+            (step_after - 1) as f64,
+            fraction,
+            position_after,
+            speed_after,
+            time_gap,
+        )
+    }
+
+    /// [`Front::at`] with the step's start `step_after - 1` already in
+    /// floating point (the lock-step kernel converts it once per step, not
+    /// once per front).
+    #[inline(always)]
+    pub(crate) fn in_step(
+        step_start: f64,
+        fraction: f64,
+        position_after: f64,
+        speed_after: f64,
+        time_gap: f64,
+    ) -> Self {
         Self {
-            time: ((step_after - 1) as f64 + fraction) * time_gap,
+            time: (step_start + fraction) * time_gap,
             position: position_after - (1.0 - fraction) * time_gap * speed_after,
         }
     }
