@@ -137,7 +137,7 @@ pub fn simulate_in<F: FnMut(&HostSim)>(
 /// `slot` holds a boxed group from an earlier call (or `None`), which the
 /// kernel re-initialises in place with
 /// [`Lanes::reset`](stopgo_kernel::Lanes::reset): at [`CAPACITY`] vehicles
-/// and [`LANES`] lanes it is about 1.5 MB, built once per batch worker.
+/// and [`LANES`] lanes it is about 1.6 MB, built once per batch worker.
 /// Never inlined, for the same reason as [`simulate_in`].
 #[inline(never)]
 pub fn simulate_group(

@@ -36,7 +36,7 @@
 //! a valid state, and are not readable ([`Lanes::lane`] returns `None`).
 //!
 //! The group is plain data with no allocation; at `CAP = 256, L = 8` it is
-//! about 200 kB, so a host keeps it boxed and re-initialises it in place
+//! about 220 kB, so a host keeps it boxed and re-initialises it in place
 //! with [`Lanes::reset`].
 
 // The lane loops index several `[_; L]` arrays with one `j`: that is the
