@@ -131,9 +131,10 @@ fn main() -> ExitCode {
         config.fleet.placement = Placement::Random;
     }
     if !w.vehicle_metrics {
-        // The metric window never opens: the kernel skips its per-vehicle speed accumulators,
-        // which the ring metric does not need and the NumPy peer does not keep.
-        config.warmup_steps = u64::MAX;
+        // The metric window never opens (the largest warmup the kernel accepts is beyond any
+        // horizon here): the kernel skips its per-vehicle speed accumulators, which the ring
+        // metric does not need and the NumPy peer does not keep.
+        config.warmup_steps = stopgo_kernel::MAX_STEPS;
     }
     let vehicle_steps = w.runs as f64 * w.vehicles as f64 * w.steps as f64;
     let mut best = f64::INFINITY;
