@@ -30,15 +30,14 @@
 use crate::checkpoint::{Checkpoint, Header, Identity, Open, Shard};
 use crate::error::Interrupted;
 use crate::plan::{CAPACITY, LANES, Plan};
-use crate::simulate::{RunResult, simulate_group, simulate_in};
+use crate::simulate::{GroupSlots, RunResult, simulate_group, simulate_in};
 use crate::stats::{Estimate, TwoPass, t_quantile_975};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use rayon::prelude::*;
 use std::io::IsTerminal;
 use std::ops::Range;
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
@@ -307,8 +306,8 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
 
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.max(1))
-        // Work stealing nests jobs on a worker's stack; leave room for the
-        // kernel's by-value `Sim` at every level.
+        // Room for the kernels built by value on a worker's stack before
+        // they are boxed (a `HostLanes` is 1.6 MB).
         .stack_size(WORKER_STACK)
         .build()
         .context("starting the worker threads")?;
@@ -327,45 +326,49 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
     if let Some(f) = opts.in_flight {
         f.store(true, Ordering::SeqCst);
     }
-    pool.install(|| {
-        // Each worker (each rayon split) reuses one boxed kernel.
-        groups.par_iter().for_each_init(
-            || (None, None),
-            |(lanes, sim), group| {
-                if stopping() {
-                    return;
-                }
-                let unit = |job: usize| unit_of(plan, first + job as u64);
-                let arm = unit(group[0]).0;
-                let runs: Vec<u64> = group.iter().map(|&job| unit(job).1).collect();
-                let results = match runs[..] {
-                    [run] => simulate_in(sim, plan, arm, run, |_| {}).map(|r| vec![r]),
-                    _ => simulate_group(lanes, plan, arm, &runs),
-                };
-                let mut guard = collector.lock().unwrap_or_else(PoisonError::into_inner);
-                let c = &mut *guard;
-                let filed = results.and_then(|results| {
-                    for ((&job, &run), r) in group.iter().zip(&runs).zip(results) {
-                        if let Some(ck) = c.checkpoint.as_mut() {
-                            if r.curve.len() < longest {
-                                let mut padded = r.clone();
-                                padded.curve.resize(longest, f64::NAN);
-                                ck.append(arm as u32, run, &padded)?;
-                            } else {
-                                ck.append(arm as u32, run, &r)?;
-                            }
+    // Every worker takes the next job until none is left: greedy list
+    // scheduling, in the order of `lane_groups` (the groups before the
+    // single runs), so that the single runs even out the end. (Rayon's
+    // splitting of a job list halves it by count, which with jobs of 8
+    // runs and of 1 run would leave one worker most of the work.)
+    let next = AtomicUsize::new(0);
+    pool.broadcast(|_| {
+        // Each worker reuses one boxed kernel of each kind.
+        let (mut lanes, mut sim) = (GroupSlots::default(), None);
+        while !stopping() {
+            let Some(group) = groups.get(next.fetch_add(1, Ordering::Relaxed)) else {
+                break;
+            };
+            let unit = |job: usize| unit_of(plan, first + job as u64);
+            let arm = unit(group[0]).0;
+            let runs: Vec<u64> = group.iter().map(|&job| unit(job).1).collect();
+            let results = match runs[..] {
+                [run] => simulate_in(&mut sim, plan, arm, run, |_| {}).map(|r| vec![r]),
+                _ => simulate_group(&mut lanes, plan, arm, &runs),
+            };
+            let mut guard = collector.lock().unwrap_or_else(PoisonError::into_inner);
+            let c = &mut *guard;
+            let filed = results.and_then(|results| {
+                for ((&job, &run), r) in group.iter().zip(&runs).zip(results) {
+                    if let Some(ck) = c.checkpoint.as_mut() {
+                        if r.curve.len() < longest {
+                            let mut padded = r.clone();
+                            padded.curve.resize(longest, f64::NAN);
+                            ck.append(arm as u32, run, &padded)?;
+                        } else {
+                            ck.append(arm as u32, run, &r)?;
                         }
-                        c.slots[job] = Some(r);
                     }
-                    Ok(())
-                });
-                if let Err(e) = filed {
-                    stop.store(true, Ordering::Relaxed);
-                    c.failure.get_or_insert(e);
+                    c.slots[job] = Some(r);
                 }
-                bar.inc(group.len() as u64);
-            },
-        );
+                Ok(())
+            });
+            if let Err(e) = filed {
+                stop.store(true, Ordering::Relaxed);
+                c.failure.get_or_insert(e);
+            }
+            bar.inc(group.len() as u64);
+        }
     });
     if let Some(f) = opts.in_flight {
         f.store(false, Ordering::SeqCst);
@@ -409,10 +412,10 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
 /// runs. Each arm's pending runs that do not fill a group are single, and
 /// so are the runs of the last `groups % threads` groups, so that the
 /// groups divide evenly among `threads` workers and the single runs, each
-/// about a lane's work, even out the rest. Jobs are ordered by their first
-/// unit, so that the batch's arms advance together (as the run-major units
-/// do) and an interrupted batch has about as many runs of each arm
-/// checkpointed.
+/// about a lane's work, even out the rest. The groups come first, then the
+/// single runs, each in the order of their first unit, so that the
+/// batch's arms advance together (as the run-major units do) and an
+/// interrupted batch has about as many runs of each arm checkpointed.
 pub fn lane_groups(
     plan: &Plan,
     first: u64,
@@ -441,7 +444,7 @@ pub fn lane_groups(
         .flatten()
         .map(|job| vec![job]);
     groups.extend(singles);
-    groups.sort_by_key(|g| g[0]);
+    groups.sort_by_key(|g| (g.len() == 1, g[0]));
     groups
 }
 

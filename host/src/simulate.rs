@@ -12,9 +12,9 @@
 //! --run-index K` is exactly run K of the batch (a test checks it byte for
 //! byte through the outputs).
 
-use crate::plan::{CAPACITY, HostLanes, HostSim, LANES, Plan};
+use crate::plan::{HostLanes, HostSim, LANES, Plan, SMALL_GROUP_CAPACITY, SmallLanes};
 use anyhow::{Context, Result};
-use stopgo_kernel::{Metrics, VehicleKind};
+use stopgo_kernel::{Lanes, Metrics, VehicleKind};
 
 /// What one run contributes to a batch.
 #[derive(Clone, Debug, PartialEq)]
@@ -134,14 +134,36 @@ pub fn simulate_in<F: FnMut(&HostSim)>(
 /// each bit for bit what [`simulate`] gives for that run (the lanes are
 /// bit-identical to `Sim`, and the curve and result are built as there).
 ///
-/// `slot` holds a boxed group from an earlier call (or `None`), which the
-/// kernel re-initialises in place with
-/// [`Lanes::reset`](stopgo_kernel::Lanes::reset): at [`CAPACITY`] vehicles
-/// and [`LANES`] lanes it is about 1.6 MB, built once per batch worker.
-/// Never inlined, for the same reason as [`simulate_in`].
-#[inline(never)]
+/// `slots` holds the boxed groups of earlier calls, which the kernel
+/// re-initialises in place with [`Lanes::reset`]: a [`SmallLanes`] for an
+/// arm of at most [`SMALL_GROUP_CAPACITY`] vehicles, else a [`HostLanes`]
+/// (about 1.6 MB), each built once per batch worker.
 pub fn simulate_group(
-    slot: &mut Option<Box<HostLanes>>,
+    slots: &mut GroupSlots,
+    plan: &Plan,
+    arm: usize,
+    runs: &[u64],
+) -> Result<Vec<RunResult>> {
+    if plan.setting(arm).vehicles <= SMALL_GROUP_CAPACITY {
+        simulate_group_in(&mut slots.small, plan, arm, runs)
+    } else {
+        simulate_group_in(&mut slots.large, plan, arm, runs)
+    }
+}
+
+/// The lock-step groups that a batch worker reuses, one of each capacity,
+/// each built on its first use.
+#[derive(Debug, Default)]
+pub struct GroupSlots {
+    small: Option<Box<SmallLanes>>,
+    large: Option<Box<HostLanes>>,
+}
+
+/// [`simulate_group`] in a group of capacity `CAP`. Never inlined, for
+/// the same reason as [`simulate_in`].
+#[inline(never)]
+fn simulate_group_in<const CAP: usize>(
+    slot: &mut Option<Box<Lanes<CAP, LANES>>>,
     plan: &Plan,
     arm: usize,
     runs: &[u64],
@@ -160,7 +182,7 @@ pub fn simulate_group(
             lanes
         }
         None => slot.insert(Box::new(
-            HostLanes::new(&config, plan.seed, runs).with_context(context)?,
+            Lanes::new(&config, plan.seed, runs).with_context(context)?,
         )),
     };
     if let Some(speed) = setting.leader_speed {
@@ -207,12 +229,12 @@ pub fn simulate_group(
 
 /// The open road's curve: each follower's speed standard deviation over
 /// the window.
-fn follower_stds(m: &Metrics<CAPACITY>, vehicles: usize) -> Vec<f64> {
+fn follower_stds<const CAP: usize>(m: &Metrics<CAP>, vehicles: usize) -> Vec<f64> {
     (0..vehicles).map(|slot| m.speed_std(slot)).collect()
 }
 
 /// What a run keeps: its metrics' totals and its curve.
-fn run_result(m: &Metrics<CAPACITY>, curve: Vec<f64>) -> RunResult {
+fn run_result<const CAP: usize>(m: &Metrics<CAP>, curve: Vec<f64>) -> RunResult {
     RunResult {
         min_spacing: m.min_spacing(),
         guard_activations: m.guard_activations(),

@@ -7,7 +7,7 @@ use stopgo_host::batch::{
 };
 use stopgo_host::checkpoint::{Checkpoint, Open, Shard, count_records};
 use stopgo_host::output::{curves_csv, runs_csv};
-use stopgo_host::plan::{LANES, Plan};
+use stopgo_host::plan::{LANES, Plan, SMALL_GROUP_CAPACITY};
 use stopgo_host::scenario::Scenario;
 use stopgo_host::simulate::simulate;
 
@@ -72,7 +72,7 @@ fn many_workers_and_many_runs_give_the_same_bits() {
 /// arms' curves differ in length, and run counts that are not multiples of
 /// the lane count (so that every arm has full lock-step groups and runs
 /// left to the scalar kernel, and on 2 threads some groups split).
-const KERNEL_CASES: [&str; 6] = [
+const KERNEL_CASES: [&str; 7] = [
     "road = \"ring\"\nring_length = 400\nvehicles = 16\nkinds = [\"HV\", \"MAV\", \"PCV\", \"FCAV\"]\n\
      mpr = 0.25\nhorizon = 60\nwarmup = 15\nruns = 13\nsigma = 1.5\nseed = 4",
     "road = \"ring\"\nring_length = 150\nvehicles = 20\nkind = \"MAV\"\nmpr = 0.1\nhorizon = 45\n\
@@ -84,6 +84,9 @@ const KERNEL_CASES: [&str; 6] = [
     "road = \"ring\"\nring_length = 300\nvehicles = 12\nkind = \"PCV\"\nmpr = 0.25\n\
      horizon = [15, 30]\ngroup_aggregation = [\"mean\", \"min\"]\nwarmup = 0\nruns = 10\nseed = 9",
     "road = \"ring\"\nring_length = 90\nvehicles = 3\nhorizon = 30\nwarmup = 0\nruns = 21\nsigma = 5.0",
+    // More vehicles than a small group holds: the large lock-step kernel.
+    "road = \"ring\"\nring_length = 9000\nvehicles = 300\nkind = \"MAV\"\nmpr = 0.05\n\
+     horizon = 15\nwarmup = 0\nruns = 10\nsigma = 2.0",
 ];
 
 /// What a batch writes from its results: `runs.csv` and `curves.csv`.
@@ -111,6 +114,8 @@ fn batch(plan: &Plan, threads: usize, kernel: BatchKernel) -> BatchOutcome {
 /// guards, overlaps, fallbacks and waves that the comparison is about).
 #[test]
 fn lock_step_batches_write_the_bytes_of_scalar_batches() {
+    let large = plan(KERNEL_CASES[6]);
+    assert!(large.setting(0).vehicles > SMALL_GROUP_CAPACITY);
     let (mut activations, mut overlaps, mut fallbacks, mut waves) = (0, 0, 0, 0);
     for text in KERNEL_CASES {
         let p = plan(text);
@@ -203,7 +208,9 @@ fn lane_groups_hold_each_pending_unit_once_within_one_arm() {
             assert!(g.iter().all(|&u| u as u64 % arms == g[0] as u64 % arms));
             assert!(g.windows(2).all(|w| w[0] < w[1]));
         }
-        assert!(groups.windows(2).all(|w| w[0][0] < w[1][0]));
+        // The groups first, then the single runs, each by first unit.
+        let key = |g: &Vec<usize>| (g.len() == 1, g[0]);
+        assert!(groups.windows(2).all(|w| key(&w[0]) < key(&w[1])));
         let full = groups.iter().filter(|g| g.len() == LANES).count();
         let single = groups.len() - full;
         assert_eq!(full % threads, 0, "{threads} threads");
