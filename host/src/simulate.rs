@@ -4,13 +4,13 @@
 //! This is the only place the host drives the kernel. `stopgo run` (and
 //! the single runs of `stopgo paper`) calls [`simulate`] with an observer
 //! that records trajectories, through the scalar [`Sim`](stopgo_kernel::Sim);
-//! a Monte Carlo batch calls [`simulate_group`], which steps up to
-//! [`LANES`] runs of one arm together in the lock-step kernel
-//! ([`Lanes`](stopgo_kernel::Lanes)), whose every lane is bit for bit the
-//! `Sim` of its run. Both build a run's [`RunResult`] from its metric
-//! accumulators and curve in one place ([`run_result`]), so `stopgo run
-//! --run-index K` is exactly run K of the batch (a test checks it byte for
-//! byte through the outputs).
+//! a Monte Carlo batch calls [`simulate_group`], which steps [`LANES`] runs
+//! of one arm together in the lock-step kernel ([`Lanes`]), whose every lane
+//! is bit for bit the `Sim` of its run, and [`simulate_in`] for its single
+//! runs. Both build a run's [`RunResult`] from its metric accumulators and
+//! curve in one place, so `stopgo run --run-index K` is exactly run K of
+//! the batch (`host/tests/batch.rs` checks the batches byte for byte
+//! through their outputs).
 
 use crate::plan::{HostLanes, HostSim, LANES, Plan, SMALL_GROUP_CAPACITY, SmallLanes};
 use anyhow::{Context, Result};
