@@ -29,7 +29,7 @@
 
 use crate::checkpoint::{Checkpoint, Header, Identity, Open, Shard};
 use crate::error::Interrupted;
-use crate::plan::{CAPACITY, LANES, Plan};
+use crate::plan::{CAPACITY, HALF_LANES, LANES, Plan};
 use crate::simulate::{GroupSlots, RunResult, simulate_group, simulate_in};
 use crate::stats::{Estimate, TwoPass, t_quantile_975};
 use anyhow::{Context, Result, bail};
@@ -86,11 +86,11 @@ pub enum BatchKernel {
 }
 
 impl BatchKernel {
-    /// Runs per job.
-    fn group_size(self) -> usize {
+    /// The widths of the lock-step groups, widest first.
+    fn widths(self) -> &'static [usize] {
         match self {
-            Self::Lanes => LANES,
-            Self::Scalar => 1,
+            Self::Lanes => &[LANES, HALF_LANES],
+            Self::Scalar => &[],
         }
     }
 }
@@ -285,7 +285,7 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
         plan,
         first,
         &pending,
-        opts.kernel.group_size(),
+        opts.kernel.widths(),
         opts.threads.max(1),
     );
     let longest = curve_len(plan);
@@ -307,7 +307,7 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.max(1))
         // Room for the kernels built by value on a worker's stack before
-        // they are boxed (a `HostLanes` is 1.6 MB).
+        // they are boxed (a `Lanes<2048, 8>` is 1.6 MB).
         .stack_size(WORKER_STACK)
         .build()
         .context("starting the worker threads")?;
@@ -408,44 +408,54 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
 }
 
 /// The jobs of a batch: the `pending` units (indices from unit `first`)
-/// as full groups of `size` runs of one arm, in run order, and single
-/// runs. Each arm's pending runs that do not fill a group are single, and
-/// so are the runs of the last `groups % threads` groups, so that the
-/// groups divide evenly among `threads` workers and the single runs, each
-/// about a lane's work, even out the rest. The groups come first, then the
-/// single runs, each in the order of their first unit, so that the
-/// batch's arms advance together (as the run-major units do) and an
-/// interrupted batch has about as many runs of each arm checkpointed.
+/// as groups of runs of one arm, in run order, of each width of `widths`
+/// (widest first), and single runs. Each arm's pending runs fill groups of
+/// the widest width, the rest groups of the next, and so on; of each
+/// width, the last `groups % threads` groups go back to the narrower
+/// widths, so that every worker gets as many groups of each width, and
+/// what remains are single runs, each about a lane's work, which even out
+/// the end. The groups come first, widest first, then the single runs,
+/// each in the order of their first unit, so that the batch's arms
+/// advance together (as the run-major units do) and an interrupted batch
+/// has about as many runs of each arm checkpointed. No widths: every run
+/// single.
 pub fn lane_groups(
     plan: &Plan,
     first: u64,
     pending: &[usize],
-    size: usize,
+    widths: &[usize],
     threads: usize,
 ) -> Vec<Vec<usize>> {
-    let mut open: Vec<Vec<usize>> = vec![Vec::new(); plan.arms.len()];
-    let mut groups = Vec::with_capacity(pending.len().div_ceil(size));
+    let arm_of = |job: usize| unit_of(plan, first + job as u64).0;
+    let mut rest: Vec<Vec<usize>> = vec![Vec::new(); plan.arms.len()];
     for &job in pending {
-        let (arm, _) = unit_of(plan, first + job as u64);
-        open[arm].push(job);
-        if open[arm].len() >= size {
-            groups.push(std::mem::take(&mut open[arm]));
-        }
+        rest[arm_of(job)].push(job);
     }
-    let split = if size > 1 {
-        groups.len() % threads.max(1)
-    } else {
-        0
-    };
-    let singles = groups
-        .split_off(groups.len() - split)
-        .into_iter()
-        .chain(open)
-        .flatten()
-        .map(|job| vec![job]);
-    groups.extend(singles);
-    groups.sort_by_key(|g| (g.len() == 1, g[0]));
-    groups
+    let mut jobs: Vec<Vec<usize>> = Vec::new();
+    for &width in widths {
+        let mut level: Vec<Vec<usize>> = Vec::new();
+        for runs in &mut rest {
+            let full = runs.len() / width * width;
+            level.extend(
+                runs.drain(..full)
+                    .collect::<Vec<_>>()
+                    .chunks(width)
+                    .map(<[usize]>::to_vec),
+            );
+        }
+        level.sort_by_key(|g| g[0]);
+        let split = level.len() % threads.max(1);
+        for g in level.split_off(level.len() - split) {
+            let runs = &mut rest[arm_of(g[0])];
+            runs.extend(g);
+            runs.sort_unstable();
+        }
+        jobs.extend(level);
+    }
+    let mut singles: Vec<Vec<usize>> = rest.into_iter().flatten().map(|job| vec![job]).collect();
+    singles.sort_by_key(|g| g[0]);
+    jobs.extend(singles);
+    jobs
 }
 
 /// One arm's Monte Carlo estimates.

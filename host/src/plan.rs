@@ -38,19 +38,18 @@ pub const CAPACITY: usize = 2048;
 /// The kernel simulation type the host runs one run at a time in
 /// (`stopgo run`, the single runs of `stopgo paper`).
 pub type HostSim = stopgo_kernel::Sim<CAPACITY>;
-/// Runs that a Monte Carlo batch steps together in one [`HostLanes`].
+/// Runs that a Monte Carlo batch steps together in one lock-step group
+/// (`stopgo_kernel::Lanes`), each bit for bit its [`HostSim`].
 pub const LANES: usize = 8;
-/// The lock-step kernel type that the host's Monte Carlo batches run in,
-/// [`LANES`] runs of one arm at a time, each bit for bit its [`HostSim`].
-pub type HostLanes = stopgo_kernel::Lanes<CAPACITY, LANES>;
-/// Most vehicles of an arm whose groups run in a [`SmallLanes`].
+/// Runs of the narrower lock-step groups that even out a batch's end
+/// (`Lanes<_, 4>`, about as fast per run as 8 lanes on baseline x86_64).
+pub const HALF_LANES: usize = 4;
+/// Most vehicles of an arm whose lock-step groups have this capacity
+/// rather than [`CAPACITY`]: 220 kB for 8 lanes instead of 1.6 MB, which a
+/// batch worker builds in a tenth of the time (building the large one took
+/// 2.4 ms on a fresh worker thread, half a group's run of 200 vehicles x
+/// 400 steps). The capacity changes no bit of a run.
 pub const SMALL_GROUP_CAPACITY: usize = 256;
-/// [`HostLanes`] for arms of at most [`SMALL_GROUP_CAPACITY`] vehicles:
-/// 220 kB instead of 1.6 MB, which a batch worker builds in a tenth of
-/// the time (building the large one once per worker took 2.4 ms on a
-/// fresh thread, half a group's run of 200 vehicles x 400 steps). The
-/// capacity changes no bit of a run.
-pub type SmallLanes = stopgo_kernel::Lanes<SMALL_GROUP_CAPACITY, LANES>;
 /// Most Monte Carlo runs per arm.
 pub const MAX_RUNS: u64 = 1_000_000;
 /// Most steps of one run (`horizon / time_gap`).

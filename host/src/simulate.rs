@@ -12,7 +12,7 @@
 //! the batch (`host/tests/batch.rs` checks the batches byte for byte
 //! through their outputs).
 
-use crate::plan::{HostLanes, HostSim, LANES, Plan, SMALL_GROUP_CAPACITY, SmallLanes};
+use crate::plan::{CAPACITY, HALF_LANES, HostSim, LANES, Plan, SMALL_GROUP_CAPACITY};
 use anyhow::{Context, Result};
 use stopgo_kernel::{Lanes, Metrics, VehicleKind};
 
@@ -134,36 +134,44 @@ pub fn simulate_in<F: FnMut(&HostSim)>(
 /// each bit for bit what [`simulate`] gives for that run (the lanes are
 /// bit-identical to `Sim`, and the curve and result are built as there).
 ///
-/// `slots` holds the boxed groups of earlier calls, which the kernel
-/// re-initialises in place with [`Lanes::reset`]: a [`SmallLanes`] for an
-/// arm of at most [`SMALL_GROUP_CAPACITY`] vehicles, else a [`HostLanes`]
-/// (about 1.6 MB), each built once per batch worker.
+/// Up to [`HALF_LANES`] runs go to a group of that many lanes, more to one
+/// of [`LANES`]. `slots` holds the boxed groups of earlier calls, which the
+/// kernel re-initialises in place with [`Lanes::reset`]: of capacity
+/// [`SMALL_GROUP_CAPACITY`] for an arm of at most that many vehicles, else
+/// [`CAPACITY`] (about 1.6 MB), each built once per batch worker.
 pub fn simulate_group(
     slots: &mut GroupSlots,
     plan: &Plan,
     arm: usize,
     runs: &[u64],
 ) -> Result<Vec<RunResult>> {
-    if plan.setting(arm).vehicles <= SMALL_GROUP_CAPACITY {
-        simulate_group_in(&mut slots.small, plan, arm, runs)
-    } else {
-        simulate_group_in(&mut slots.large, plan, arm, runs)
+    let small = plan.setting(arm).vehicles <= SMALL_GROUP_CAPACITY;
+    match (small, runs.len() <= HALF_LANES) {
+        (true, true) => simulate_group_in(&mut slots.small_half, plan, arm, runs),
+        (true, false) => simulate_group_in(&mut slots.small, plan, arm, runs),
+        (false, true) => simulate_group_in(&mut slots.large_half, plan, arm, runs),
+        (false, false) => simulate_group_in(&mut slots.large, plan, arm, runs),
     }
 }
 
-/// The lock-step groups that a batch worker reuses, one of each capacity,
-/// each built on its first use.
+/// A boxed lock-step group, built on first use.
+type Slot<const CAP: usize, const L: usize> = Option<Box<Lanes<CAP, L>>>;
+
+/// The lock-step groups that a batch worker reuses, one of each capacity
+/// and width, each built on its first use.
 #[derive(Debug, Default)]
 pub struct GroupSlots {
-    small: Option<Box<SmallLanes>>,
-    large: Option<Box<HostLanes>>,
+    small: Slot<SMALL_GROUP_CAPACITY, LANES>,
+    small_half: Slot<SMALL_GROUP_CAPACITY, HALF_LANES>,
+    large: Slot<CAPACITY, LANES>,
+    large_half: Slot<CAPACITY, HALF_LANES>,
 }
 
-/// [`simulate_group`] in a group of capacity `CAP`. Never inlined, for
-/// the same reason as [`simulate_in`].
+/// [`simulate_group`] in a group of capacity `CAP` and `L` lanes. Never
+/// inlined, for the same reason as [`simulate_in`].
 #[inline(never)]
-fn simulate_group_in<const CAP: usize>(
-    slot: &mut Option<Box<Lanes<CAP, LANES>>>,
+fn simulate_group_in<const CAP: usize, const L: usize>(
+    slot: &mut Slot<CAP, L>,
     plan: &Plan,
     arm: usize,
     runs: &[u64],
@@ -195,7 +203,7 @@ fn simulate_group_in<const CAP: usize>(
         let mut spreads: Vec<Vec<f64>> = (0..active)
             .map(|_| Vec::with_capacity(setting.steps as usize + 1))
             .collect();
-        let mut push = |values: [f64; LANES]| {
+        let mut push = |values: [f64; L]| {
             for (curve, v) in spreads.iter_mut().zip(values) {
                 curve.push(v);
             }

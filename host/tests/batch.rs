@@ -7,7 +7,7 @@ use stopgo_host::batch::{
 };
 use stopgo_host::checkpoint::{Checkpoint, Open, Shard, count_records};
 use stopgo_host::output::{curves_csv, runs_csv};
-use stopgo_host::plan::{LANES, Plan, SMALL_GROUP_CAPACITY};
+use stopgo_host::plan::{HALF_LANES, LANES, Plan, SMALL_GROUP_CAPACITY};
 use stopgo_host::scenario::Scenario;
 use stopgo_host::simulate::simulate;
 
@@ -188,38 +188,48 @@ fn a_lock_step_batch_resumed_mid_group_writes_the_bytes_of_a_scalar_batch() {
     }
 }
 
-/// The jobs of a lock-step batch: full groups of `LANES` runs of one arm
-/// and single runs, every pending unit exactly once, ordered by first
-/// unit; the groups divide evenly among the threads, and only the runs
-/// that do not fill a group (or that balance the threads) are single.
+/// The jobs of a lock-step batch: groups of `LANES` and of `HALF_LANES`
+/// runs of one arm and single runs, every pending unit exactly once; the
+/// groups of each width divide evenly among the threads, the widest come
+/// first, each width and the single runs ordered by first unit, and only
+/// a few runs are left single.
 #[test]
 fn lane_groups_hold_each_pending_unit_once_within_one_arm() {
     let p = plan(&KERNEL_CASES[1].replace("runs = 11", "runs = 40"));
     let arms = p.arms.len() as u64;
     assert_eq!(arms, 3);
     let pending: Vec<usize> = (0..units(&p) as usize).filter(|u| u % 7 != 3).collect();
+    let widths = [LANES, HALF_LANES];
     for threads in [1, 2, 3, 4] {
-        let groups = lane_groups(&p, 0, &pending, LANES, threads);
+        let groups = lane_groups(&p, 0, &pending, &widths, threads);
         let mut seen: Vec<usize> = groups.iter().flatten().copied().collect();
         seen.sort_unstable();
         assert_eq!(seen, pending);
         for g in &groups {
-            assert!(g.len() == LANES || g.len() == 1, "{g:?}");
+            assert!([LANES, HALF_LANES, 1].contains(&g.len()), "{g:?}");
             assert!(g.iter().all(|&u| u as u64 % arms == g[0] as u64 % arms));
             assert!(g.windows(2).all(|w| w[0] < w[1]));
         }
-        // The groups first, then the single runs, each by first unit.
-        let key = |g: &Vec<usize>| (g.len() == 1, g[0]);
+        let key = |g: &Vec<usize>| (std::cmp::Reverse(g.len()), g[0]);
         assert!(groups.windows(2).all(|w| key(&w[0]) < key(&w[1])));
-        let full = groups.iter().filter(|g| g.len() == LANES).count();
-        let single = groups.len() - full;
-        assert_eq!(full % threads, 0, "{threads} threads");
-        // Each arm has fewer than LANES single runs, plus those of fewer
-        // than `threads` split groups.
-        assert!(single < arms as usize * LANES + threads * LANES);
-        assert!(full > 0);
+        let count = |width| groups.iter().filter(|g| g.len() == width).count();
+        assert_eq!(count(LANES) % threads, 0, "{threads} threads");
+        assert_eq!(count(HALF_LANES) % threads, 0, "{threads} threads");
+        assert!(count(LANES) > 0);
+        // Each arm leaves fewer than HALF_LANES runs single, plus those of
+        // fewer than `threads` split groups of HALF_LANES.
+        assert!(count(1) < arms as usize * HALF_LANES + threads * HALF_LANES);
     }
+    // 40 runs of one arm on 2 threads: 4 groups of 8 and 2 of 4, none single.
+    let one = plan(&KERNEL_CASES[5].replace("runs = 21", "runs = 40"));
+    assert_eq!(one.arms.len(), 1);
+    let all: Vec<usize> = (0..40).collect();
+    let sizes: Vec<usize> = lane_groups(&one, 0, &all, &widths, 2)
+        .iter()
+        .map(Vec::len)
+        .collect();
+    assert_eq!(sizes, [8, 8, 8, 8, 4, 4]);
     // The scalar kernel: every run single.
-    let groups = lane_groups(&p, 0, &pending, 1, 2);
+    let groups = lane_groups(&p, 0, &pending, &[], 2);
     assert_eq!(groups.len(), pending.len());
 }
