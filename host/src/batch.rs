@@ -1,14 +1,15 @@
 //! Monte Carlo batches: every (arm, run) of a plan, in parallel, keyed by
 //! run index and never by thread.
 //!
-//! Jobs go to a rayon pool of `--threads` workers. A job is either a full
-//! *group* of [`LANES`] pending runs of one arm, stepped together in the
-//! lock-step kernel ([`simulate_group`]), or a single run in the scalar
-//! `Sim` ([`simulate_in`]): the runs that do not fill a group, and enough
-//! groups split into single runs that every worker gets as many groups
+//! Jobs go to a rayon pool of `--threads` workers, each taking the next job
+//! of one list until none is left. A job is either a full *group* of
+//! [`LANES`] (or [`HALF_LANES`]) pending runs of one arm, stepped together
+//! in the lock-step kernel ([`simulate_group`]), or a single run in the
+//! scalar `Sim` ([`simulate_in`]): the groups of each width divide evenly
+//! among the workers, and the few runs left over are single
 //! ([`lane_groups`]). A partial group would cost as much as a full one, a
-//! single run costs about one lane of a group, so the threads stay evenly
-//! loaded even for a batch of a few groups. Each lane and each run is
+//! single run about one lane of a group, so the threads stay evenly loaded
+//! even for a batch of a few groups. Each lane and each run is
 //! seeded from (seed, run index), and each lane is bit for bit the `Sim` of
 //! its run, so what a run computes does not depend on which job, thread or
 //! time ran it. The worker that finishes a job appends its runs to the

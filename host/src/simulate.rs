@@ -83,8 +83,9 @@ pub fn simulate<F: FnMut(&HostSim)>(
 /// allocation and copy per run. A batch worker keeps one slot.
 ///
 /// Never inlined: the first run of a slot builds its `Sim` by value, and
-/// inlined into rayon's recursive splitting that temporary would sit in
-/// every level's stack frame.
+/// inlined into its caller that temporary would stay in the caller's
+/// stack frame (once in every level of rayon's recursive splitting, which
+/// batches used before their workers took jobs from one list).
 #[inline(never)]
 pub fn simulate_in<F: FnMut(&HostSim)>(
     slot: &mut Option<Box<HostSim>>,
