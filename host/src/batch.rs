@@ -1,11 +1,20 @@
 //! Monte Carlo batches: every (arm, run) of a plan, in parallel, keyed by
 //! run index and never by thread.
 //!
-//! Jobs go to a rayon pool of `--threads` workers; each job builds its own
-//! kernel `Sim` from (seed, run index), so what a run computes does not
-//! depend on which thread ran it or when. The worker that finishes a run
-//! appends it to the [`checkpoint`] file, advances the progress bar and files
-//! it by (arm, run), under one short lock. Reduction happens
+//! Jobs go to a rayon pool of `--threads` workers, each taking the next job
+//! of one list until none is left. A job is either a full *group* of
+//! [`LANES`] (or [`HALF_LANES`]) pending runs of one arm, stepped together
+//! in the lock-step kernel ([`simulate_group`]), or a single run in the
+//! scalar `Sim` ([`simulate_in`]): the groups of each width divide evenly
+//! among the workers, and the few runs left over are single
+//! ([`lane_groups`]). A partial group would cost as much as a full one, a
+//! single run about one lane of a group, so the threads stay evenly loaded
+//! even for a batch of a few groups. Each lane and each run is
+//! seeded from (seed, run index), and each lane is bit for bit the `Sim` of
+//! its run, so what a run computes does not depend on which job, thread or
+//! time ran it. The worker that finishes a job appends its runs to the
+//! [`checkpoint`] file, advances the progress bar and files them by (arm,
+//! run), under one short lock. Reduction happens
 //! afterwards, in run-index order ([`reduce`]), so the outputs are
 //! bit-identical for any thread count and any completion order, and a
 //! resumed batch is bit-identical to an uninterrupted one.
@@ -21,16 +30,15 @@
 
 use crate::checkpoint::{Checkpoint, Header, Identity, Open, Shard};
 use crate::error::Interrupted;
-use crate::plan::{CAPACITY, Plan};
-use crate::simulate::{RunResult, simulate_in};
+use crate::plan::{CAPACITY, HALF_LANES, LANES, Plan};
+use crate::simulate::{GroupSlots, RunResult, simulate_group, simulate_in};
 use crate::stats::{Estimate, TwoPass, t_quantile_975};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use rayon::prelude::*;
 use std::io::IsTerminal;
 use std::ops::Range;
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
@@ -61,6 +69,31 @@ pub struct BatchOptions<'a> {
     pub resume_hint: &'a str,
     /// Prefix of the progress bar.
     pub label: &'a str,
+    /// The kernel the runs are stepped in.
+    pub kernel: BatchKernel,
+}
+
+/// Which kernel a batch steps its runs in. Both give the same bits; the
+/// scalar one is the reference that the lock-step batches are tested
+/// against (`host/tests/batch.rs`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BatchKernel {
+    /// The lock-step kernel, [`LANES`] runs of one arm at a time (and the
+    /// scalar one for the runs that [`lane_groups`] leaves single).
+    #[default]
+    Lanes,
+    /// The scalar `Sim`, one run at a time.
+    Scalar,
+}
+
+impl BatchKernel {
+    /// The widths of the lock-step groups, widest first.
+    fn widths(self) -> &'static [usize] {
+        match self {
+            Self::Lanes => &[LANES, HALF_LANES],
+            Self::Scalar => &[],
+        }
+    }
 }
 
 impl Default for BatchOptions<'_> {
@@ -76,6 +109,7 @@ impl Default for BatchOptions<'_> {
             in_flight: None,
             resume_hint: "",
             label: "",
+            kernel: BatchKernel::Lanes,
         }
     }
 }
@@ -248,6 +282,13 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
         }
     };
     let pending: Vec<usize> = (0..total).filter(|&j| slots[j].is_none()).collect();
+    let groups = lane_groups(
+        plan,
+        first,
+        &pending,
+        opts.kernel.widths(),
+        opts.threads.max(1),
+    );
     let longest = curve_len(plan);
 
     let bar = if opts.progress && std::io::stderr().is_terminal() {
@@ -266,8 +307,8 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
 
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.max(1))
-        // Work stealing nests jobs on a worker's stack; leave room for the
-        // kernel's by-value `Sim` at every level.
+        // Room for the kernels built by value on a worker's stack before
+        // they are boxed (a `Lanes<2048, 8>` is 1.6 MB).
         .stack_size(WORKER_STACK)
         .build()
         .context("starting the worker threads")?;
@@ -286,19 +327,30 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
     if let Some(f) = opts.in_flight {
         f.store(true, Ordering::SeqCst);
     }
-    pool.install(|| {
-        // Each worker (each rayon split) reuses one boxed `Sim`.
-        pending.par_iter().for_each_init(
-            || None,
-            |sim, &job| {
-                if stopping() {
-                    return;
-                }
-                let (arm, run) = unit_of(plan, first + job as u64);
-                let result = simulate_in(sim, plan, arm, run, |_| {});
-                let mut guard = collector.lock().unwrap_or_else(PoisonError::into_inner);
-                let c = &mut *guard;
-                let filed = result.and_then(|r| {
+    // Every worker takes the next job until none is left: greedy list
+    // scheduling, in the order of `lane_groups` (the groups before the
+    // single runs), so that the single runs even out the end. (Rayon's
+    // splitting of a job list halves it by count, which with jobs of 8
+    // runs and of 1 run would leave one worker most of the work.)
+    let next = AtomicUsize::new(0);
+    pool.broadcast(|_| {
+        // Each worker reuses one boxed kernel of each kind.
+        let (mut lanes, mut sim) = (GroupSlots::default(), None);
+        while !stopping() {
+            let Some(group) = groups.get(next.fetch_add(1, Ordering::Relaxed)) else {
+                break;
+            };
+            let unit = |job: usize| unit_of(plan, first + job as u64);
+            let arm = unit(group[0]).0;
+            let runs: Vec<u64> = group.iter().map(|&job| unit(job).1).collect();
+            let results = match runs[..] {
+                [run] => simulate_in(&mut sim, plan, arm, run, |_| {}).map(|r| vec![r]),
+                _ => simulate_group(&mut lanes, plan, arm, &runs),
+            };
+            let mut guard = collector.lock().unwrap_or_else(PoisonError::into_inner);
+            let c = &mut *guard;
+            let filed = results.and_then(|results| {
+                for ((&job, &run), r) in group.iter().zip(&runs).zip(results) {
                     if let Some(ck) = c.checkpoint.as_mut() {
                         if r.curve.len() < longest {
                             let mut padded = r.clone();
@@ -309,15 +361,15 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
                         }
                     }
                     c.slots[job] = Some(r);
-                    Ok(())
-                });
-                if let Err(e) = filed {
-                    stop.store(true, Ordering::Relaxed);
-                    c.failure.get_or_insert(e);
                 }
-                bar.inc(1);
-            },
-        );
+                Ok(())
+            });
+            if let Err(e) = filed {
+                stop.store(true, Ordering::Relaxed);
+                c.failure.get_or_insert(e);
+            }
+            bar.inc(group.len() as u64);
+        }
     });
     if let Some(f) = opts.in_flight {
         f.store(false, Ordering::SeqCst);
@@ -354,6 +406,57 @@ pub fn run_units(plan: &Plan, opts: &BatchOptions<'_>) -> Result<UnitsOutcome> {
         elapsed: start.elapsed(),
         checkpoint,
     })
+}
+
+/// The jobs of a batch: the `pending` units (indices from unit `first`)
+/// as groups of runs of one arm, in run order, of each width of `widths`
+/// (widest first), and single runs. Each arm's pending runs fill groups of
+/// the widest width, the rest groups of the next, and so on; of each
+/// width, the last `groups % threads` groups go back to the narrower
+/// widths, so that every worker gets as many groups of each width, and
+/// what remains are single runs, each about a lane's work, which even out
+/// the end. The groups come first, widest first, then the single runs,
+/// each in the order of their first unit, so that the batch's arms
+/// advance together (as the run-major units do) and an interrupted batch
+/// has about as many runs of each arm checkpointed. No widths: every run
+/// single.
+pub fn lane_groups(
+    plan: &Plan,
+    first: u64,
+    pending: &[usize],
+    widths: &[usize],
+    threads: usize,
+) -> Vec<Vec<usize>> {
+    let arm_of = |job: usize| unit_of(plan, first + job as u64).0;
+    let mut rest: Vec<Vec<usize>> = vec![Vec::new(); plan.arms.len()];
+    for &job in pending {
+        rest[arm_of(job)].push(job);
+    }
+    let mut jobs: Vec<Vec<usize>> = Vec::new();
+    for &width in widths {
+        let mut level: Vec<Vec<usize>> = Vec::new();
+        for runs in &mut rest {
+            let full = runs.len() / width * width;
+            level.extend(
+                runs.drain(..full)
+                    .collect::<Vec<_>>()
+                    .chunks(width)
+                    .map(<[usize]>::to_vec),
+            );
+        }
+        level.sort_by_key(|g| g[0]);
+        let split = level.len() % threads.max(1);
+        for g in level.split_off(level.len() - split) {
+            let runs = &mut rest[arm_of(g[0])];
+            runs.extend(g);
+            runs.sort_unstable();
+        }
+        jobs.extend(level);
+    }
+    let mut singles: Vec<Vec<usize>> = rest.into_iter().flatten().map(|job| vec![job]).collect();
+    singles.sort_by_key(|g| g[0]);
+    jobs.extend(singles);
+    jobs
 }
 
 /// One arm's Monte Carlo estimates.

@@ -227,13 +227,7 @@ impl<const CAP: usize> Sim<CAP> {
 
     /// Sets the open-road leader's speed for the following steps.
     pub fn set_leader_speed(&mut self, speed: f64) -> Result<(), ConfigError> {
-        if let Road::Ring { .. } = self.road {
-            return Err(ConfigError::OpenRoadOnly {
-                field: crate::error::Field::LeaderSpeed,
-            });
-        }
-        check_leader_speed(speed)?;
-        self.leader_speed = speed;
+        self.leader_speed = checked_leader_speed(self.road, speed)?;
         Ok(())
     }
 
@@ -261,9 +255,12 @@ impl<const CAP: usize> Sim<CAP> {
         let n = self.position.len();
         let spacing = &self.spacing[..n];
         let draws = &mut self.scratch.draws[..n];
+        // On a local copy, so that the generator's state stays in registers.
+        let mut noise = self.noise.clone();
         for xi in draws.iter_mut() {
-            *xi = standard_normal(&mut self.noise);
+            *xi = standard_normal(&mut noise);
         }
+        self.noise = noise;
         let desired = &mut self.scratch.desired[..n];
         desired.copy_from_slice(spacing);
         for &slot in &self.coupled {
@@ -462,6 +459,19 @@ pub(crate) struct StepCounts {
     pub(crate) guard_fallbacks: u64,
     /// Slots that ended stopped.
     pub(crate) stopped: u64,
+}
+
+/// `speed` as the open road's exogenous leader speed, checked
+/// ([`check_leader_speed`]); an error on the ring, which has no leader.
+/// Shared by [`Sim::set_leader_speed`] and the lock-step kernel's.
+pub(crate) fn checked_leader_speed(road: Road, speed: f64) -> Result<f64, ConfigError> {
+    if let Road::Ring { .. } = road {
+        return Err(ConfigError::OpenRoadOnly {
+            field: crate::error::Field::LeaderSpeed,
+        });
+    }
+    check_leader_speed(speed)?;
+    Ok(speed)
 }
 
 /// The unguarded new speed of one vehicle (docs/model.md §2): `min(u0,
