@@ -143,12 +143,13 @@ class Slave:
         self.fmu.freeInstance()
 
 
-@pytest.fixture
-def slave(model_description, unzipped):
+def instances(cls, *args):
+    """A fixture body: yields a factory of `cls(*args, **kwargs)` instances and,
+    after the test, frees every one the test left live."""
     made = []
 
     def make(**kwargs):
-        s = Slave(model_description, unzipped, **kwargs)
+        s = cls(*args, **kwargs)
         made.append(s)
         return s
 
@@ -156,3 +157,8 @@ def slave(model_description, unzipped):
     for s in made:
         if not s.freed:
             s.free()
+
+
+@pytest.fixture
+def slave(model_description, unzipped):
+    yield from instances(Slave, model_description, unzipped)

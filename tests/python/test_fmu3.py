@@ -25,6 +25,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave, fmi3Float64, fmi3ValueReference
 from fmpy.validation import validate_fmu
+from conftest import instances
 
 TAU = 1.5
 V0 = (22.0 - 7.5) / 1.5  # V(s0) for the default open road
@@ -112,17 +113,7 @@ class Slave3:
 
 @pytest.fixture
 def slave3(md3, unzipped3):
-    made = []
-
-    def make(**kwargs):
-        s = Slave3(md3, unzipped3, **kwargs)
-        made.append(s)
-        return s
-
-    yield make
-    for s in made:
-        if not s.freed:
-            s.free()
+    yield from instances(Slave3, md3, unzipped3)
 
 
 # ---- the archive and its description -----------------------------------------
