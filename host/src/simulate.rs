@@ -200,12 +200,17 @@ fn simulate_group_in<const CAP: usize, const L: usize>(
             .context("setting leader_speed")?;
     }
     let active = lanes.active();
-    let curves: Vec<Vec<f64>> = if plan.is_ring() {
-        let mut spreads: Vec<Vec<f64>> = (0..active)
-            .map(|_| Vec::with_capacity(setting.steps as usize + 1))
-            .collect();
+    // The ring's curves are the spreads recorded at every step; the open
+    // road's are read from each lane's metrics at the end.
+    let mut spreads: Option<Vec<Vec<f64>>> = None;
+    if plan.is_ring() {
+        let curves = spreads.insert(
+            (0..active)
+                .map(|_| Vec::with_capacity(setting.steps as usize + 1))
+                .collect(),
+        );
         let mut push = |values: [f64; L]| {
-            for (curve, v) in spreads.iter_mut().zip(values) {
+            for (curve, v) in curves.iter_mut().zip(values) {
                 curve.push(v);
             }
         };
@@ -214,26 +219,20 @@ fn simulate_group_in<const CAP: usize, const L: usize>(
             lanes.step();
             push(lanes.speed_spreads());
         }
-        spreads
     } else {
         lanes.run(setting.steps);
-        vec![Vec::new(); active]
-    };
-    let results = curves
-        .into_iter()
-        .enumerate()
-        .map(|(j, curve)| {
-            let lane = lanes.lane(j).context("a lane of the group")?;
-            let m = lane.metrics();
-            let curve = if plan.is_ring() {
-                curve
-            } else {
-                follower_stds(&m, setting.vehicles)
+    }
+    let mut spreads = spreads.map(Vec::into_iter);
+    (0..active)
+        .map(|j| {
+            let m = lanes.lane(j).context("a lane of the group")?.metrics();
+            let curve = match spreads.as_mut().and_then(Iterator::next) {
+                Some(spread) => spread,
+                None => follower_stds(&m, setting.vehicles),
             };
             Ok(run_result(&m, curve))
         })
-        .collect::<Result<Vec<_>>>()?;
-    Ok(results)
+        .collect()
 }
 
 /// The open road's curve: each follower's speed standard deviation over
